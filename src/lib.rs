@@ -1,0 +1,8 @@
+//! besd — Bayesian exploratory subgoal design as a service.
+//!
+//! The pure, synchronous core (`space`, `gp`, `acquisition`, `optimize`, `engine`, `rl`) knows
+//! nothing of HTTP or SQL; `store` and `server` are a thin shell around it, and `cli` wires the
+//! commands of the `besd` binary.
+
+pub mod cli;
+pub mod space;

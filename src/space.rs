@@ -1,0 +1,283 @@
+//! The study specification: the box Θ of design parameters, the ordered budgets with their
+//! costs, the goal and the strategy. Values of these types are valid by construction, so
+//! everything downstream (engine, server, workers) can rely on them without re-checking.
+
+use serde::{Deserialize, Serialize};
+
+/// Why a specification, a design point or a budget was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SpecError {
+    #[error("the space needs at least one parameter")]
+    EmptySpace,
+    #[error("parameter {name:?}: low {low} must be finite and below high {high}")]
+    BadInterval { name: String, low: f64, high: f64 },
+    #[error("parameter names must be unique and non-empty; {0:?} is not")]
+    BadParamName(String),
+    #[error("budgets must be a non-empty, strictly increasing list of positive integers")]
+    BadBudgets,
+    #[error("costs must be positive finite numbers, one per budget ({budgets} budgets, {costs} costs)")]
+    BadCosts { budgets: usize, costs: usize },
+    #[error("theta has {got} coordinates but the space has {want}")]
+    ThetaLength { got: usize, want: usize },
+    #[error("theta[{index}] = {value} is outside [{low}, {high}] ({name})")]
+    ThetaOutside {
+        index: usize,
+        name: String,
+        value: f64,
+        low: f64,
+        high: f64,
+    },
+    #[error("tau = {0} is not one of the study's budgets {1:?}")]
+    UnknownBudget(u64, Vec<u64>),
+    #[error("initial_design must be between 1 and 10000, got {0}")]
+    BadInitialDesign(usize),
+}
+
+/// One coordinate of Θ: a closed interval [low, high].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Param {
+    pub name: String,
+    pub low: f64,
+    pub high: f64,
+}
+
+impl Param {
+    pub fn width(&self) -> f64 {
+        self.high - self.low
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Goal {
+    #[default]
+    Minimize,
+    Maximize,
+}
+
+impl Goal {
+    /// The factor that turns the user's score into one to maximise.
+    pub fn sign(self) -> f64 {
+        match self {
+            Goal::Minimize => -1.0,
+            Goal::Maximize => 1.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Strategy {
+    #[default]
+    Besd,
+    Ei,
+    Lcb,
+    Hyperband,
+    Random,
+}
+
+/// Θ × {τ₁ < … < τ_max} with a cost per budget.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Space {
+    params: Vec<Param>,
+    budgets: Vec<u64>,
+    costs: Vec<f64>,
+}
+
+impl Space {
+    /// `costs` defaults to the budgets themselves.
+    pub fn new(params: Vec<Param>, budgets: Vec<u64>, costs: Option<Vec<f64>>) -> Result<Self, SpecError> {
+        if params.is_empty() {
+            return Err(SpecError::EmptySpace);
+        }
+        for (i, p) in params.iter().enumerate() {
+            if p.name.is_empty() || params[..i].iter().any(|q| q.name == p.name) {
+                return Err(SpecError::BadParamName(p.name.clone()));
+            }
+            if !(p.low.is_finite() && p.high.is_finite() && p.low < p.high) {
+                return Err(SpecError::BadInterval {
+                    name: p.name.clone(),
+                    low: p.low,
+                    high: p.high,
+                });
+            }
+        }
+        if budgets.is_empty() || budgets[0] == 0 || budgets.windows(2).any(|w| w[0] >= w[1]) {
+            return Err(SpecError::BadBudgets);
+        }
+        let costs = costs.unwrap_or_else(|| budgets.iter().map(|&b| b as f64).collect());
+        if costs.len() != budgets.len() || costs.iter().any(|c| !(c.is_finite() && *c > 0.0)) {
+            return Err(SpecError::BadCosts {
+                budgets: budgets.len(),
+                costs: costs.len(),
+            });
+        }
+        Ok(Space { params, budgets, costs })
+    }
+
+    pub fn params(&self) -> &[Param] {
+        &self.params
+    }
+
+    pub fn dim(&self) -> usize {
+        self.params.len()
+    }
+
+    pub fn budgets(&self) -> &[u64] {
+        &self.budgets
+    }
+
+    pub fn costs(&self) -> &[f64] {
+        &self.costs
+    }
+
+    pub fn tau_max(&self) -> u64 {
+        *self.budgets.last().expect("budgets are non-empty")
+    }
+
+    pub fn lows(&self) -> Vec<f64> {
+        self.params.iter().map(|p| p.low).collect()
+    }
+
+    pub fn highs(&self) -> Vec<f64> {
+        self.params.iter().map(|p| p.high).collect()
+    }
+
+    /// Index of a budget, or an error naming the allowed ones.
+    pub fn budget_index(&self, tau: u64) -> Result<usize, SpecError> {
+        self.budgets
+            .iter()
+            .position(|&b| b == tau)
+            .ok_or_else(|| SpecError::UnknownBudget(tau, self.budgets.clone()))
+    }
+
+    pub fn cost_of(&self, tau: u64) -> Result<f64, SpecError> {
+        Ok(self.costs[self.budget_index(tau)?])
+    }
+
+    /// Checks that θ has the right length and lies in the box (NaN is never inside).
+    pub fn check_theta(&self, theta: &[f64]) -> Result<(), SpecError> {
+        if theta.len() != self.dim() {
+            return Err(SpecError::ThetaLength {
+                got: theta.len(),
+                want: self.dim(),
+            });
+        }
+        for (index, (&value, p)) in theta.iter().zip(&self.params).enumerate() {
+            if !(value >= p.low && value <= p.high) {
+                return Err(SpecError::ThetaOutside {
+                    index,
+                    name: p.name.clone(),
+                    value,
+                    low: p.low,
+                    high: p.high,
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Everything the optimisation engine needs to know about a study.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StudySpec {
+    pub space: Space,
+    pub goal: Goal,
+    pub strategy: Strategy,
+    /// Number of θ points in the Latin-hypercube initial design.
+    pub initial_design: usize,
+    pub seed: u64,
+    /// One run to τ_max reports every smaller budget it passes (simulated workers).
+    pub checkpoints: bool,
+}
+
+impl StudySpec {
+    pub const DEFAULT_INITIAL_DESIGN: usize = 10;
+
+    pub fn new(
+        space: Space,
+        goal: Goal,
+        strategy: Strategy,
+        initial_design: usize,
+        seed: u64,
+        checkpoints: bool,
+    ) -> Result<Self, SpecError> {
+        if !(1..=10_000).contains(&initial_design) {
+            return Err(SpecError::BadInitialDesign(initial_design));
+        }
+        Ok(StudySpec {
+            space,
+            goal,
+            strategy,
+            initial_design,
+            seed,
+            checkpoints,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn p(name: &str, low: f64, high: f64) -> Param {
+        Param {
+            name: name.into(),
+            low,
+            high,
+        }
+    }
+
+    #[test]
+    fn costs_default_to_budgets() {
+        let s = Space::new(vec![p("a", 0.0, 1.0)], vec![2, 5, 9], None).unwrap();
+        assert_eq!(s.costs(), &[2.0, 5.0, 9.0]);
+        assert_eq!(s.tau_max(), 9);
+        assert_eq!(s.cost_of(5).unwrap(), 5.0);
+        assert!(matches!(s.cost_of(4), Err(SpecError::UnknownBudget(4, _))));
+    }
+
+    #[test]
+    fn rejects_bad_specs() {
+        assert_eq!(Space::new(vec![], vec![1], None), Err(SpecError::EmptySpace));
+        assert!(matches!(
+            Space::new(vec![p("a", 1.0, 1.0)], vec![1], None),
+            Err(SpecError::BadInterval { .. })
+        ));
+        assert!(matches!(
+            Space::new(vec![p("a", f64::NAN, 1.0)], vec![1], None),
+            Err(SpecError::BadInterval { .. })
+        ));
+        assert!(matches!(
+            Space::new(vec![p("a", 0.0, 1.0), p("a", 0.0, 1.0)], vec![1], None),
+            Err(SpecError::BadParamName(_))
+        ));
+        for budgets in [vec![], vec![0, 1], vec![3, 3], vec![4, 2]] {
+            assert_eq!(
+                Space::new(vec![p("a", 0.0, 1.0)], budgets, None),
+                Err(SpecError::BadBudgets)
+            );
+        }
+        assert!(matches!(
+            Space::new(vec![p("a", 0.0, 1.0)], vec![1, 2], Some(vec![1.0])),
+            Err(SpecError::BadCosts { .. })
+        ));
+        assert!(matches!(
+            Space::new(vec![p("a", 0.0, 1.0)], vec![1], Some(vec![-1.0])),
+            Err(SpecError::BadCosts { .. })
+        ));
+    }
+
+    #[test]
+    fn theta_must_be_inside_the_box() {
+        let s = Space::new(vec![p("a", 0.0, 1.0), p("b", -2.0, 2.0)], vec![1], None).unwrap();
+        assert!(s.check_theta(&[0.0, 2.0]).is_ok());
+        assert!(matches!(s.check_theta(&[0.0]), Err(SpecError::ThetaLength { got: 1, want: 2 })));
+        assert!(matches!(
+            s.check_theta(&[0.5, 2.5]),
+            Err(SpecError::ThetaOutside { index: 1, .. })
+        ));
+        assert!(s.check_theta(&[f64::NAN, 0.0]).is_err());
+    }
+}
