@@ -15,7 +15,9 @@ pub enum SpecError {
     BadParamName(String),
     #[error("budgets must be a non-empty, strictly increasing list of positive integers")]
     BadBudgets,
-    #[error("costs must be positive finite numbers, one per budget ({budgets} budgets, {costs} costs)")]
+    #[error(
+        "costs must be positive finite numbers, one per budget ({budgets} budgets, {costs} costs)"
+    )]
     BadCosts { budgets: usize, costs: usize },
     #[error("theta has {got} coordinates but the space has {want}")]
     ThetaLength { got: usize, want: usize },
@@ -87,7 +89,11 @@ pub struct Space {
 
 impl Space {
     /// `costs` defaults to the budgets themselves.
-    pub fn new(params: Vec<Param>, budgets: Vec<u64>, costs: Option<Vec<f64>>) -> Result<Self, SpecError> {
+    pub fn new(
+        params: Vec<Param>,
+        budgets: Vec<u64>,
+        costs: Option<Vec<f64>>,
+    ) -> Result<Self, SpecError> {
         if params.is_empty() {
             return Err(SpecError::EmptySpace);
         }
@@ -113,7 +119,11 @@ impl Space {
                 costs: costs.len(),
             });
         }
-        Ok(Space { params, budgets, costs })
+        Ok(Space {
+            params,
+            budgets,
+            costs,
+        })
     }
 
     pub fn params(&self) -> &[Param] {
@@ -240,7 +250,10 @@ mod tests {
 
     #[test]
     fn rejects_bad_specs() {
-        assert_eq!(Space::new(vec![], vec![1], None), Err(SpecError::EmptySpace));
+        assert_eq!(
+            Space::new(vec![], vec![1], None),
+            Err(SpecError::EmptySpace)
+        );
         assert!(matches!(
             Space::new(vec![p("a", 1.0, 1.0)], vec![1], None),
             Err(SpecError::BadInterval { .. })
@@ -273,7 +286,10 @@ mod tests {
     fn theta_must_be_inside_the_box() {
         let s = Space::new(vec![p("a", 0.0, 1.0), p("b", -2.0, 2.0)], vec![1], None).unwrap();
         assert!(s.check_theta(&[0.0, 2.0]).is_ok());
-        assert!(matches!(s.check_theta(&[0.0]), Err(SpecError::ThetaLength { got: 1, want: 2 })));
+        assert!(matches!(
+            s.check_theta(&[0.0]),
+            Err(SpecError::ThetaLength { got: 1, want: 2 })
+        ));
         assert!(matches!(
             s.check_theta(&[0.5, 2.5]),
             Err(SpecError::ThetaOutside { index: 1, .. })

@@ -20,7 +20,11 @@ impl CliError {
 }
 
 #[derive(Debug, Parser)]
-#[command(name = "besd", version, about = "Bayesian exploratory subgoal design: cost-aware multi-fidelity Bayesian optimisation")]
+#[command(
+    name = "besd",
+    version,
+    about = "Bayesian exploratory subgoal design: cost-aware multi-fidelity Bayesian optimisation"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
