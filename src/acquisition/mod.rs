@@ -1,0 +1,3 @@
+//! Acquisition: what to try next.
+
+pub mod kg;
