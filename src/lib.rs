@@ -6,4 +6,5 @@
 
 pub mod acquisition;
 pub mod cli;
+pub mod design;
 pub mod space;
