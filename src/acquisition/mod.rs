@@ -1,3 +1,4 @@
 //! Acquisition: what to try next.
 
+pub mod hyperband;
 pub mod kg;
