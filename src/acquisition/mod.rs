@@ -2,3 +2,4 @@
 
 pub mod hyperband;
 pub mod kg;
+pub mod random;
