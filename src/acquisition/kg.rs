@@ -23,12 +23,16 @@
 //! Where `max_i a_i` is attained by several lines (a kink of h), the gradient is the one-sided
 //! one of the envelope line that is the maximum just right of Z = 0.
 //!
-//! **Numerics.** Each term is summed in log space, `ln Δb + ln f(−|c|)`, so h does not underflow
-//! to 0 while it is still representable, and [`Kg::log_value`] is finite even when h is not
-//! (it is −∞ only when h is exactly 0). `f(−s)` is `φ(s) − sΦ(−s)` with `erfc` from `libm` for
-//! `s < 4` (where the cancellation costs at most ~100 ulps) and, beyond, `φ(s)·K/(s + K)` from
-//! Laplace's continued fraction of the Mills ratio `Φ(−s)/φ(s) = 1/(s + K)`,
-//! `K = 1/(s + 2/(s + 3/(s + …)))`, which has no cancellation at all.
+//! **Numerics.** The slopes are first scaled to max |b| = 1. Terms with |c| < 4 are summed
+//! directly (they cannot underflow: f(−4) ≈ 7·10⁻⁶, and adjacent scaled slopes differ by more
+//! than the parallel tolerance, ≥ 16ε); terms with larger |c| are kept as logs,
+//! `ln Δb + ln f(−|c|)`, and all are combined by log-sum-exp. So h does not underflow to 0 while
+//! it is representable, and [`Kg::log_value`] is finite even when h is not (it is −∞ only when
+//! h is exactly 0). `f(−s)` is `φ(s) − sΦ(−s)` with `erfc` from `libm` for `s < 4` (where the
+//! cancellation costs at most ~100 ulps) and, beyond, `φ(s)·K/(s + K)` from Laplace's continued
+//! fraction of the Mills ratio `Φ(−s)/φ(s) = 1/(s + K)`, `K = 1/(s + 2/(s + 3/(s + …)))`, which
+//! has no cancellation at all. The gradient's probabilities come from the tails Φ(−|c|), so
+//! they keep their relative accuracy far out too.
 //!
 //! **Parallel lines.** Two lines whose slopes differ by at most
 //! `16 ε (max|a| + max|b|)` are treated as parallel (the one with the larger a is kept): the
