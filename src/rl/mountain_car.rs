@@ -1,0 +1,291 @@
+//! Mountain car (DESIGN §5) and its Q-learning agent with a linear function approximator.
+//!
+//! Dynamics: v ← clip(v + 0.001·a − 0.0025·cos 3x + 0.001·noise·U(−1, 1), ±0.07), then
+//! x ← clip(x + v, [−1.2, 0.6]) with v zeroed at the left wall; the goal is x > 0.5. Reward −1
+//! per step, 0 on the step that reaches the goal, γ = 1, episodes capped at 200 steps.
+//!
+//! Approximator (chosen by measurement, see README "Simulation"): tile coding with
+//! [`TILINGS`] asymmetrically offset tilings of [`TILES`]×[`TILES`] tiles over (x, v), one
+//! weight set per subgoal count i, and Q(λ) with eligibility traces λ = 0.2 as the authors
+//! used, truncated after [`TRACE_LEN`] steps ((γλ)^TRACE_LEN < 10⁻³). Traces are not cut
+//! after exploratory actions ("naive" Q(λ)), and they restart with every episode.
+
+use rand::RngCore;
+
+use super::qlearning::{boyan_alpha, Draw, EPSILON};
+use super::shaping::McProgress;
+
+pub const X_MIN: f64 = -1.2;
+pub const X_MAX: f64 = 0.6;
+pub const V_MAX: f64 = 0.07;
+pub const X_GOAL: f64 = 0.5;
+
+pub const TILINGS: usize = 8;
+pub const TILES: usize = 8;
+pub const LAMBDA: f64 = 0.2;
+pub const TRACE_LEN: usize = 5;
+/// Step size α0 of the whole approximator (each tiling gets α0 / TILINGS).
+pub const ALPHA0: f64 = 0.5;
+/// Greedy runs averaged into one replication's steps.
+pub const GREEDY_RUNS: usize = 10;
+
+/// Boyan's N0 for MC: 0.11·round((τ/200 + τ/130)/2)/0.9 with τ = the task's τ_max.
+pub fn n0(tau_max: u64) -> f64 {
+    let t = tau_max as f64;
+    0.11 * ((t / 200.0 + t / 130.0) / 2.0).round() / 0.9
+}
+
+/// One step of the car: action index 0, 1, 2 = push left, none, right; `u` ∈ [−1, 1].
+pub fn step(x: f64, v: f64, action: usize, noise: f64, u: f64) -> (f64, f64) {
+    let a = action as f64 - 1.0;
+    let v = (v + 0.001 * a - 0.0025 * (3.0 * x).cos() + 0.001 * noise * u).clamp(-V_MAX, V_MAX);
+    let x2 = x + v;
+    if x2 <= X_MIN {
+        (X_MIN, 0.0)
+    } else {
+        (x2.min(X_MAX), v)
+    }
+}
+
+/// The uniform U(−1, 1) of the velocity noise, from the 28 bits the action choice leaves.
+#[inline(always)]
+fn noise_uniform(bits: u64) -> f64 {
+    ((bits >> 36) as f64 + 0.5) * (2.0 / (1u64 << 28) as f64) - 1.0
+}
+
+const SIDE: usize = TILES + 1;
+const PER_LAYER: usize = TILINGS * SIDE * SIDE;
+
+/// The active tile of each tiling at (x, v).
+#[inline(always)]
+fn tiles(x: f64, v: f64) -> [u32; TILINGS] {
+    let xs = (x - X_MIN) / (X_MAX - X_MIN) * TILES as f64;
+    let vs = (v + V_MAX) / (2.0 * V_MAX) * TILES as f64;
+    let mut out = [0u32; TILINGS];
+    for (t, o) in out.iter_mut().enumerate() {
+        // Asymmetric offsets (1, 3)·t/T, as Sutton & Barto recommend.
+        let ox = ((t % TILINGS) as f64) / TILINGS as f64;
+        let ov = ((3 * t) % TILINGS) as f64 / TILINGS as f64;
+        let ix = ((xs + ox) as usize).min(TILES);
+        let iv = ((vs + ov) as usize).min(TILES);
+        *o = (t * SIDE * SIDE + ix * SIDE + iv) as u32;
+    }
+    out
+}
+
+/// `NTH3[mask][k]` = the k-th set bit of a 3-bit mask.
+const NTH3: [[u8; 3]; 8] = [
+    [0, 0, 0],
+    [0, 0, 0],
+    [1, 0, 0],
+    [0, 1, 0],
+    [2, 0, 0],
+    [0, 2, 0],
+    [1, 2, 0],
+    [0, 1, 2],
+];
+
+#[inline(always)]
+fn choose3(q: [f32; 3], bits: u64, explore: bool) -> usize {
+    let m = q[0].max(q[1]).max(q[2]);
+    let ties =
+        usize::from(q[0] == m) | usize::from(q[1] == m) << 1 | usize::from(q[2] == m) << 2;
+    let mask = if explore { 7 } else { ties };
+    NTH3[mask][Draw::pick(bits, (mask as u32).count_ones())] as usize
+}
+
+/// The environment ξ and fixed settings of one MC learner.
+#[derive(Debug, Clone, Copy)]
+pub struct McParams {
+    pub start_x: f64,
+    pub noise: f64,
+    pub episode_cap: u32,
+    /// The task's τ_max (fixes Boyan's N0 for every budget).
+    pub tau_max: u64,
+}
+
+/// One Q(λ) agent in one mountain car, part way through training.
+pub struct McAgent<'a> {
+    subgoals: &'a [f64],
+    params: McParams,
+    eps_threshold: u64,
+    n0: f64,
+    /// `w[i·PER_LAYER + tile][a]`, a = 0..3 (the fourth lane pads the row to 16 bytes).
+    w: Vec<[f32; 4]>,
+    x: f64,
+    v: f64,
+    progress: McProgress,
+    steps_in_episode: u32,
+    episodes: u64,
+    alpha: f32,
+    /// The last TRACE_LEN (weight row offset, tiles, action), newest at `head`.
+    trace: [(u32, [u32; TILINGS], u8); TRACE_LEN],
+    trace_len: usize,
+    head: usize,
+}
+
+impl<'a> McAgent<'a> {
+    pub fn new(subgoals: &'a [f64], params: McParams) -> Self {
+        let n0 = n0(params.tau_max);
+        McAgent {
+            subgoals,
+            params,
+            eps_threshold: Draw::epsilon_threshold(EPSILON),
+            n0,
+            w: vec![[0.0; 4]; (subgoals.len() + 1) * PER_LAYER],
+            x: params.start_x,
+            v: 0.0,
+            progress: McProgress::default(),
+            steps_in_episode: 0,
+            episodes: 0,
+            alpha: Self::per_tiling(boyan_alpha(ALPHA0, n0, 0)),
+            trace: [(0, [0; TILINGS], 0); TRACE_LEN],
+            trace_len: 0,
+            head: 0,
+        }
+    }
+
+    fn per_tiling(alpha: f64) -> f32 {
+        (alpha / TILINGS as f64) as f32
+    }
+
+    pub fn episodes(&self) -> u64 {
+        self.episodes
+    }
+
+    #[inline(always)]
+    fn values(&self, layer: usize, t: &[u32; TILINGS]) -> [f32; 3] {
+        let base = layer * PER_LAYER;
+        let mut q = [0f32; 3];
+        for &i in t {
+            let row = &self.w[base + i as usize];
+            q[0] += row[0];
+            q[1] += row[1];
+            q[2] += row[2];
+        }
+        q
+    }
+
+    /// Trains for `steps` more interactions.
+    pub fn train<R: RngCore>(&mut self, steps: u64, rng: &mut R) {
+        let decay = LAMBDA as f32; // γ = 1
+        for _ in 0..steps {
+            let bits = rng.next_u64();
+            let layer = self.progress.reached;
+            let t = tiles(self.x, self.v);
+            let q = self.values(layer, &t);
+            let a = choose3(q, bits, Draw::explores(bits, self.eps_threshold));
+            let (x2, v2) = step(self.x, self.v, a, self.params.noise, noise_uniform(bits));
+            let shaping = self.progress.step(self.subgoals, self.x, x2) as f32;
+            let done = x2 > X_GOAL;
+            let future = if done {
+                0.0
+            } else {
+                let q2 = self.values(self.progress.reached, &tiles(x2, v2));
+                q2[0].max(q2[1]).max(q2[2])
+            };
+            let reward = if done { 0.0 } else { -1.0 };
+            let delta = reward + shaping + future - q[a];
+
+            self.head = (self.head + 1) % TRACE_LEN;
+            self.trace[self.head] = ((layer * PER_LAYER) as u32, t, a as u8);
+            self.trace_len = (self.trace_len + 1).min(TRACE_LEN);
+            let mut coef = self.alpha * delta;
+            for h in 0..self.trace_len {
+                let (base, ref ts, ta) = self.trace[(self.head + TRACE_LEN - h) % TRACE_LEN];
+                for &i in ts {
+                    self.w[(base + i) as usize][ta as usize] += coef;
+                }
+                coef *= decay;
+            }
+
+            self.steps_in_episode += 1;
+            if done || self.steps_in_episode == self.params.episode_cap {
+                self.episodes += 1;
+                self.alpha = Self::per_tiling(boyan_alpha(ALPHA0, self.n0, self.episodes));
+                self.x = self.params.start_x;
+                self.v = 0.0;
+                self.progress = McProgress::default();
+                self.steps_in_episode = 0;
+                self.trace_len = 0;
+            } else {
+                self.x = x2;
+                self.v = v2;
+            }
+        }
+    }
+
+    /// Mean steps of [`GREEDY_RUNS`] greedy runs from the start (capped): no exploration, no
+    /// learning, the subgoal counter still advancing.
+    pub fn greedy_steps<R: RngCore>(&self, rng: &mut R) -> f64 {
+        let mut total = 0u64;
+        for _ in 0..GREEDY_RUNS {
+            let (mut x, mut v) = (self.params.start_x, 0.0);
+            let mut progress = McProgress::default();
+            let mut steps = self.params.episode_cap;
+            for t in 1..=self.params.episode_cap {
+                let bits = rng.next_u64();
+                let a = choose3(self.values(progress.reached, &tiles(x, v)), bits, false);
+                let (x2, v2) = step(x, v, a, self.params.noise, noise_uniform(bits));
+                progress.step(self.subgoals, x, x2);
+                if x2 > X_GOAL {
+                    steps = t;
+                    break;
+                }
+                (x, v) = (x2, v2);
+            }
+            total += u64::from(steps);
+        }
+        total as f64 / GREEDY_RUNS as f64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn steps_match_hand_computed_values() {
+        // From rest at the bottom region, pushing right, no noise.
+        let (x, v) = step(-0.5, 0.0, 2, 0.0, 0.0);
+        let v_want = 0.001 - 0.0025 * (-1.5f64).cos();
+        assert!((v - v_want).abs() < 1e-15);
+        assert!((x - (-0.5 + v_want)).abs() < 1e-15);
+        // Noise enters as 0.001·noise·u.
+        let (_, vn) = step(-0.5, 0.0, 1, 0.01, -1.0);
+        assert!((vn - (-0.0025 * (-1.5f64).cos() - 0.00001)).abs() < 1e-15);
+        // Velocity is clipped to ±0.07.
+        let (_, v) = step(-0.5, 0.0695, 2, 0.0, 0.0);
+        assert_eq!(v, V_MAX);
+        let (_, v) = step(-0.3, -0.0699, 0, 0.0, 0.0);
+        assert_eq!(v, -V_MAX);
+        // The left wall stops the car.
+        assert_eq!(step(-1.19, -0.05, 0, 0.0, 0.0), (X_MIN, 0.0));
+        // The right bound clips the position but keeps the velocity.
+        let (x, v) = step(0.59, 0.05, 2, 0.0, 0.0);
+        assert_eq!(x, X_MAX);
+        assert!(v > 0.05);
+    }
+
+    #[test]
+    fn boyan_n0_follows_the_authors_formula() {
+        // (10000/200 + 10000/130)/2 = 63.46 → 63.
+        assert!((n0(10_000) - 0.11 * 63.0 / 0.9).abs() < 1e-12);
+    }
+
+    #[test]
+    fn noise_uniform_spans_minus_one_to_one() {
+        assert!(noise_uniform(0) > -1.0 && noise_uniform(0) < -0.99999);
+        assert!(noise_uniform(u64::MAX) < 1.0 && noise_uniform(u64::MAX) > 0.99999);
+    }
+
+    #[test]
+    fn tiles_stay_in_range() {
+        for &(x, v) in &[(X_MIN, -V_MAX), (X_MAX, V_MAX), (0.0, 0.0)] {
+            for (t, &i) in tiles(x, v).iter().enumerate() {
+                let i = i as usize;
+                assert!(i >= t * SIDE * SIDE && i < (t + 1) * SIDE * SIDE);
+            }
+        }
+    }
+}

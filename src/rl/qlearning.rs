@@ -1,0 +1,328 @@
+//! Tabular Q-learning on the subgoal-augmented grid MDP (DESIGN §5): ε-greedy with ε = 0.2,
+//! ties among the best actions broken uniformly at random (in training and in the greedy
+//! evaluation), Q = 0 at start, Boyan's learning rate α = α0·N0/(N0 + e^1.1) with e the
+//! episodes finished so far. The update is for the chosen action even when the wind replaced
+//! it; the episode cap truncates (the update there bootstraps), only a goal is terminal.
+//!
+//! Speed: the Q table is `f32` (an augmented state's four values fit one 16-byte row, and the
+//! whole GW20 table, 1200 rows, stays in L1). Rewards are 0/1 plus shaping of at most 0.2 per
+//! step, so Q values stay within a few units and f32's 24-bit mantissa resolves them far below
+//! anything the ε-greedy policy can notice; exact ties, which matter, come from unvisited
+//! zeros and are exact in f32 too. Each step uses one 64-bit random draw, split into fields
+//! (see [`Draw`]), and chooses its action without branches through a table of set bits.
+
+use rand::RngCore;
+
+use super::gridworld::Dynamics;
+use super::shaping::GridShaping;
+
+/// ε of the ε-greedy training policy.
+pub const EPSILON: f64 = 0.2;
+/// Boyan learning-rate constants on the grids.
+pub const ALPHA0: f64 = 0.11;
+pub const N0: f64 = 100.0;
+
+/// Boyan's learning rate after `episodes` finished episodes.
+pub fn boyan_alpha(alpha0: f64, n0: f64, episodes: u64) -> f64 {
+    alpha0 * n0 / (n0 + (episodes as f64).powf(1.1))
+}
+
+/// The fields of one 64-bit draw: bits 0–19 decide exploration (ε), bits 20–35 pick among the
+/// candidate actions, bits 36–37 are the wind's action and bits 38–63 decide whether the wind
+/// blows. Probabilities are therefore quantised to 2⁻²⁰ (ε) and 2⁻²⁶ (wind), and a three-way
+/// tie is split with a relative bias below 2⁻¹⁵ — all far below what any statistic can see.
+pub struct Draw;
+
+impl Draw {
+    pub const EPS_BITS: u32 = 20;
+    pub const WIND_BITS: u32 = 26;
+
+    pub fn epsilon_threshold(eps: f64) -> u64 {
+        (eps * (1u64 << Self::EPS_BITS) as f64).round() as u64
+    }
+
+    pub fn wind_threshold(p: f64) -> u64 {
+        (p * (1u64 << Self::WIND_BITS) as f64).round() as u64
+    }
+
+    #[inline(always)]
+    pub fn explores(bits: u64, threshold: u64) -> bool {
+        (bits & ((1 << Self::EPS_BITS) - 1)) < threshold
+    }
+
+    /// Index in 0..count from bits 20–35.
+    #[inline(always)]
+    pub fn pick(bits: u64, count: u32) -> usize {
+        ((((bits >> 20) & 0xFFFF) * count as u64) >> 16) as usize
+    }
+
+    #[inline(always)]
+    pub fn wind_action(bits: u64) -> usize {
+        ((bits >> 36) & 3) as usize
+    }
+
+    #[inline(always)]
+    pub fn blows(bits: u64, threshold: u64) -> bool {
+        (bits >> 38) < threshold
+    }
+}
+
+/// `NTH_SET[mask][k]` = the k-th set bit of a 4-bit mask.
+const NTH_SET: [[u8; 4]; 16] = {
+    let mut t = [[0u8; 4]; 16];
+    let mut mask = 0;
+    while mask < 16 {
+        let (mut bit, mut k) = (0, 0);
+        while bit < 4 {
+            if mask & (1 << bit) != 0 {
+                t[mask][k] = bit as u8;
+                k += 1;
+            }
+            bit += 1;
+        }
+        mask += 1;
+    }
+    t
+};
+
+#[inline(always)]
+fn max4(q: &[f32; 4]) -> f32 {
+    q[0].max(q[1]).max(q[2].max(q[3]))
+}
+
+/// ε-greedy choice among 4 actions with uniform tie-breaking; `explore` forces a uniform
+/// action.
+#[inline(always)]
+pub fn choose4(q: &[f32; 4], bits: u64, explore: bool) -> usize {
+    let m = max4(q);
+    let ties = usize::from(q[0] == m)
+        | usize::from(q[1] == m) << 1
+        | usize::from(q[2] == m) << 2
+        | usize::from(q[3] == m) << 3;
+    let mask = if explore { 15 } else { ties };
+    NTH_SET[mask][Draw::pick(bits, (mask as u32).count_ones())] as usize
+}
+
+/// The fixed settings of one grid learner.
+#[derive(Debug, Clone, Copy)]
+pub struct GridParams {
+    pub gamma: f32,
+    pub wind: f64,
+    pub episode_cap: u32,
+}
+
+/// One Q-learning agent in one grid environment, part way through training.
+pub struct GridAgent<'a> {
+    dynamics: &'a Dynamics,
+    shaping: &'a GridShaping,
+    gamma: f32,
+    cap: u32,
+    eps_threshold: u64,
+    wind_threshold: u64,
+    /// `q[i·n + e]`: the action values of extended cell e with i subgoals reached.
+    q: Vec<[f32; 4]>,
+    cell: usize,
+    reached: usize,
+    steps_in_episode: u32,
+    episodes: u64,
+    alpha: f32,
+}
+
+impl<'a> GridAgent<'a> {
+    pub fn new(dynamics: &'a Dynamics, shaping: &'a GridShaping, params: GridParams) -> Self {
+        assert_eq!(dynamics.n, shaping.n, "shaping built for another grid");
+        GridAgent {
+            dynamics,
+            shaping,
+            gamma: params.gamma,
+            cap: params.episode_cap,
+            eps_threshold: Draw::epsilon_threshold(EPSILON),
+            wind_threshold: Draw::wind_threshold(params.wind),
+            q: vec![[0.0; 4]; (shaping.k + 1) * dynamics.n],
+            cell: dynamics.start as usize,
+            reached: 0,
+            steps_in_episode: 0,
+            episodes: 0,
+            alpha: boyan_alpha(ALPHA0, N0, 0) as f32,
+        }
+    }
+
+    pub fn episodes(&self) -> u64 {
+        self.episodes
+    }
+
+    pub fn q(&self) -> &[[f32; 4]] {
+        &self.q
+    }
+
+    /// Trains for `steps` more interactions.
+    pub fn train<R: RngCore>(&mut self, steps: u64, rng: &mut R) {
+        let n = self.dynamics.n;
+        let next = &self.dynamics.next[..];
+        let goal = &self.dynamics.goal[..];
+        let phi = &self.shaping.phi[..];
+        let reach = &self.shaping.reach[..];
+        let q = &mut self.q[..];
+        let gamma = self.gamma;
+        let (mut e, mut i) = (self.cell, self.reached);
+        let mut t = self.steps_in_episode;
+        for _ in 0..steps {
+            let bits = rng.next_u64();
+            let s = i * n + e;
+            let a = choose4(&q[s], bits, Draw::explores(bits, self.eps_threshold));
+            let moved = if Draw::blows(bits, self.wind_threshold) {
+                Draw::wind_action(bits)
+            } else {
+                a
+            };
+            let e2 = next[4 * e + moved] as usize;
+            let done = goal[e2];
+            let base = i * n;
+            let shaping = gamma * phi[base + e2] - phi[base + e];
+            let i2 = i + reach[base + e2] as usize;
+            let s2 = i2 * n + e2;
+            let future = if done { 0.0 } else { gamma * max4(&q[s2]) };
+            let target = f32::from(u8::from(done)) + shaping + future;
+            q[s][a] += self.alpha * (target - q[s][a]);
+            t += 1;
+            if done || t == self.cap {
+                self.episodes += 1;
+                self.alpha = boyan_alpha(ALPHA0, N0, self.episodes) as f32;
+                (e, i, t) = (self.dynamics.start as usize, 0, 0);
+            } else {
+                (e, i) = (e2, i2);
+            }
+        }
+        (self.cell, self.reached, self.steps_in_episode) = (e, i, t);
+    }
+
+    /// Steps the greedy policy takes from the start to a goal (capped at the episode cap):
+    /// the wind still blows, ties are still broken at random, the subgoal counter still
+    /// advances; nothing is learned.
+    pub fn greedy_steps<R: RngCore>(&self, rng: &mut R) -> u32 {
+        let n = self.dynamics.n;
+        let (mut e, mut i) = (self.dynamics.start as usize, 0);
+        for t in 1..=self.cap {
+            let bits = rng.next_u64();
+            let a = choose4(&self.q[i * n + e], bits, false);
+            let moved = if Draw::blows(bits, self.wind_threshold) {
+                Draw::wind_action(bits)
+            } else {
+                a
+            };
+            let e2 = self.dynamics.next[4 * e + moved] as usize;
+            if self.dynamics.goal[e2] {
+                return t;
+            }
+            i += self.shaping.reach[i * n + e2] as usize;
+            e = e2;
+        }
+        self.cap
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rl::gridworld::{gw10_map, GridMap};
+    use rand::SeedableRng;
+    use rand_xoshiro::Xoshiro256PlusPlus;
+
+    #[test]
+    fn choice_breaks_ties_uniformly_and_explores() {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
+        let q = [0.5f32, 1.0, 1.0, 1.0];
+        let mut counts = [0usize; 4];
+        let n = 300_000;
+        for _ in 0..n {
+            counts[choose4(&q, rng.next_u64(), false)] += 1;
+        }
+        assert_eq!(counts[0], 0);
+        for &c in &counts[1..] {
+            // 3-way split: sd of a count ≈ sqrt(n·(1/3)(2/3)) ≈ 258.
+            assert!((c as f64 - n as f64 / 3.0).abs() < 1300.0, "{counts:?}");
+        }
+        let mut explored = [0usize; 4];
+        for _ in 0..n {
+            explored[choose4(&q, rng.next_u64(), true)] += 1;
+        }
+        for &c in &explored {
+            assert!((c as f64 - n as f64 / 4.0).abs() < 1300.0, "{explored:?}");
+        }
+    }
+
+    #[test]
+    fn draw_fields_have_their_probabilities() {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(4);
+        let (eps, wind) = (Draw::epsilon_threshold(0.2), Draw::wind_threshold(0.03));
+        let n = 1_000_000;
+        let (mut explore, mut blow) = (0usize, 0usize);
+        for _ in 0..n {
+            let b = rng.next_u64();
+            explore += usize::from(Draw::explores(b, eps));
+            blow += usize::from(Draw::blows(b, wind));
+        }
+        // sd(ε count) = sqrt(n·0.16) = 400; sd(wind count) = sqrt(n·0.0291) ≈ 171.
+        assert!((explore as f64 - 0.2 * n as f64).abs() < 2000.0, "{explore}");
+        assert!((blow as f64 - 0.03 * n as f64).abs() < 900.0, "{blow}");
+        assert_eq!(Draw::wind_threshold(1.0), 1 << 26);
+        assert!((0..1000).all(|_| !Draw::blows(rng.next_u64(), Draw::wind_threshold(0.0))));
+        assert!((0..1000).all(|_| Draw::blows(rng.next_u64(), Draw::wind_threshold(1.0))));
+    }
+
+    /// The wind replaces the chosen action by a uniform one at rate p. On the two-cell
+    /// corridor "start, goal" a greedy agent that always goes right reaches the goal in a
+    /// step with probability q = 1 − 3p/4 (the other three moves bump into edges), so its
+    /// episode length is geometric with mean 1/q.
+    #[test]
+    fn wind_rate_matches_p() {
+        let d = Dynamics::new(&GridMap::parse("2 3\n").unwrap());
+        let s = GridShaping::new(&[], d.n, |e| (0, e));
+        let p = 0.4;
+        let params = GridParams {
+            gamma: 1.0,
+            wind: p,
+            episode_cap: 10_000,
+        };
+        let mut agent = GridAgent::new(&d, &s, params);
+        agent.q[0] = [0.0, 0.0, 0.0, 1.0];
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
+        let n = 100_000;
+        let mean = (0..n)
+            .map(|_| agent.greedy_steps(&mut rng) as f64)
+            .sum::<f64>()
+            / n as f64;
+        let q = 1.0 - 0.75 * p;
+        let sd = ((1.0 - q) / (q * q) / n as f64).sqrt();
+        assert!((mean - 1.0 / q).abs() < 4.0 * sd, "{mean} vs {}", 1.0 / q);
+    }
+
+    #[test]
+    fn one_training_step_matches_the_update_rule() {
+        let d = Dynamics::new(&gw10_map(0));
+        let theta = [0.0, 3.0, 5.0, 5.0];
+        let s = GridShaping::new(&theta, d.n, |e| {
+            let (r, c, _) = d.position(e);
+            (r, c)
+        });
+        let params = GridParams {
+            gamma: 1.0,
+            wind: 0.0,
+            episode_cap: 500,
+        };
+        let mut agent = GridAgent::new(&d, &s, params);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(9);
+        let mut copy = rng.clone();
+        agent.train(1, &mut rng);
+        let b = copy.next_u64();
+        let a = choose4(&[0.0; 4], b, Draw::explores(b, agent.eps_threshold));
+        let e2 = d.next[a] as usize;
+        let (r, c, _) = d.position(e2);
+        let shaping = crate::rl::shaping::grid_potential([0.0, 3.0], r, c)
+            - crate::rl::shaping::grid_potential([0.0, 3.0], 0, 0);
+        let want = 0.11 * shaping;
+        let got = agent.q()[0][a];
+        assert!((got as f64 - want).abs() < 1e-7, "{got} vs {want}");
+        assert!((boyan_alpha(0.11, 100.0, 10) - 0.11 * 100.0 / (100.0 + 10f64.powf(1.1))).abs() < 1e-15);
+    }
+}
