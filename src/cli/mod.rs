@@ -4,6 +4,8 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+pub mod simulate;
+
 /// What a subcommand can fail with: a usage error (exit status 2) or anything else (1).
 #[derive(Debug, thiserror::Error)]
 pub enum CliError {
@@ -31,11 +33,16 @@ pub struct Cli {
 }
 
 #[derive(Debug, Subcommand)]
-pub enum Command {}
+pub enum Command {
+    /// Score one subgoal design on one environment of a simulated task.
+    Simulate(simulate::Args),
+}
 
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
-    let result: Result<(), CliError> = match cli.command {};
+    let result: Result<(), CliError> = match cli.command {
+        Command::Simulate(args) => simulate::run(args),
+    };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(CliError::Usage(message)) => {

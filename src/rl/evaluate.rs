@@ -13,7 +13,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::gridworld::Dynamics;
-use super::mountain_car::{McAgent, McParams};
+use super::mountain_car::{McAgent, McConfig, McParams};
 use super::qlearning::{GridAgent, GridParams};
 use super::shaping::GridShaping;
 use super::{Env, RlError, Task};
@@ -181,6 +181,7 @@ impl<'a> Runner<'a> {
                     noise,
                     episode_cap: task.episode_cap(),
                     tau_max: task.tau_max(),
+                    config: McConfig::default(),
                 },
             },
         })

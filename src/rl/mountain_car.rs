@@ -4,11 +4,11 @@
 //! x ← clip(x + v, [−1.2, 0.6]) with v zeroed at the left wall; the goal is x > 0.5. Reward −1
 //! per step, 0 on the step that reaches the goal, γ = 1, episodes capped at 200 steps.
 //!
-//! Approximator (chosen by measurement, see README "Simulation"): tile coding with
-//! [`TILINGS`] asymmetrically offset tilings of [`TILES`]×[`TILES`] tiles over (x, v), one
-//! weight set per subgoal count i, and Q(λ) with eligibility traces λ = 0.2 as the authors
-//! used, truncated after [`TRACE_LEN`] steps ((γλ)^TRACE_LEN < 10⁻³). Traces are not cut
-//! after exploratory actions ("naive" Q(λ)), and they restart with every episode.
+//! Approximator (chosen by measurement, see [`McConfig::default`] and README "Simulation"):
+//! tile coding with asymmetrically offset tilings over (x, v), one weight set per subgoal
+//! count i, and Q(λ) with eligibility traces λ = 0.2 as the authors used, truncated after
+//! [`TRACE_LEN`] steps ((γλ)^TRACE_LEN < 10⁻³). Traces are not cut after exploratory actions
+//! ("naive" Q(λ)), accumulate, and restart with every episode.
 
 use rand::RngCore;
 
@@ -20,12 +20,34 @@ pub const X_MAX: f64 = 0.6;
 pub const V_MAX: f64 = 0.07;
 pub const X_GOAL: f64 = 0.5;
 
-pub const TILINGS: usize = 8;
-pub const TILES: usize = 8;
-pub const LAMBDA: f64 = 0.2;
+/// Most tilings an approximator may have.
+pub const MAX_TILINGS: usize = 16;
 pub const TRACE_LEN: usize = 5;
-/// Step size α0 of the whole approximator (each tiling gets α0 / TILINGS).
-pub const ALPHA0: f64 = 0.5;
+
+/// The approximator's settings; `Default` is the measured choice.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct McConfig {
+    pub tilings: usize,
+    pub tiles: usize,
+    pub lambda: f64,
+    /// Step size α0 of the whole approximator (each tiling gets α0 / tilings).
+    pub alpha0: f64,
+}
+
+impl Default for McConfig {
+    /// Measured on the plain agent at τ = 10 000 (README "Simulation"): 16 tilings of 6×6
+    /// with α0 = 2 and λ = 0.2 learn fastest; finer grids, fewer tilings or smaller steps
+    /// learn less in 50 episodes, and α0 ≥ 3 diverges.
+    fn default() -> Self {
+        McConfig {
+            tilings: 16,
+            tiles: 6,
+            lambda: 0.2,
+            alpha0: 2.0,
+        }
+    }
+}
+
 /// Greedy runs averaged into one replication's steps.
 pub const GREEDY_RUNS: usize = 10;
 
@@ -53,24 +75,43 @@ fn noise_uniform(bits: u64) -> f64 {
     ((bits >> 36) as f64 + 0.5) * (2.0 / (1u64 << 28) as f64) - 1.0
 }
 
-const SIDE: usize = TILES + 1;
-const PER_LAYER: usize = TILINGS * SIDE * SIDE;
+/// Active tiles of each tiling at a point, as weight-row indices within a layer.
+type Tiles = [u32; MAX_TILINGS];
 
-/// The active tile of each tiling at (x, v).
-#[inline(always)]
-fn tiles(x: f64, v: f64) -> [u32; TILINGS] {
-    let xs = (x - X_MIN) / (X_MAX - X_MIN) * TILES as f64;
-    let vs = (v + V_MAX) / (2.0 * V_MAX) * TILES as f64;
-    let mut out = [0u32; TILINGS];
-    for (t, o) in out.iter_mut().enumerate() {
-        // Asymmetric offsets (1, 3)·t/T, as Sutton & Barto recommend.
-        let ox = ((t % TILINGS) as f64) / TILINGS as f64;
-        let ov = ((3 * t) % TILINGS) as f64 / TILINGS as f64;
-        let ix = ((xs + ox) as usize).min(TILES);
-        let iv = ((vs + ov) as usize).min(TILES);
-        *o = (t * SIDE * SIDE + ix * SIDE + iv) as u32;
+/// The tile coder: `tilings` grids of (tiles + 1)² tiles (one extra row and column so every
+/// offset grid still covers the box).
+#[derive(Debug, Clone, Copy)]
+struct Coder {
+    tilings: usize,
+    tiles: usize,
+}
+
+impl Coder {
+    fn side(&self) -> usize {
+        self.tiles + 1
     }
-    out
+
+    fn per_layer(&self) -> usize {
+        self.tilings * self.side() * self.side()
+    }
+
+    #[inline(always)]
+    fn tiles(&self, x: f64, v: f64) -> Tiles {
+        let g = self.tiles as f64;
+        let xs = (x - X_MIN) / (X_MAX - X_MIN) * g;
+        let vs = (v + V_MAX) / (2.0 * V_MAX) * g;
+        let side = self.side();
+        let mut out = [0u32; MAX_TILINGS];
+        for (t, o) in out.iter_mut().enumerate().take(self.tilings) {
+            // Asymmetric offsets (1, 3)·t/T, as Sutton & Barto recommend.
+            let ox = (t % self.tilings) as f64 / self.tilings as f64;
+            let ov = ((3 * t) % self.tilings) as f64 / self.tilings as f64;
+            let ix = ((xs + ox) as usize).min(self.tiles);
+            let iv = ((vs + ov) as usize).min(self.tiles);
+            *o = (t * side * side + ix * side + iv) as u32;
+        }
+        out
+    }
 }
 
 /// `NTH3[mask][k]` = the k-th set bit of a 3-bit mask.
@@ -88,8 +129,7 @@ const NTH3: [[u8; 3]; 8] = [
 #[inline(always)]
 fn choose3(q: [f32; 3], bits: u64, explore: bool) -> usize {
     let m = q[0].max(q[1]).max(q[2]);
-    let ties =
-        usize::from(q[0] == m) | usize::from(q[1] == m) << 1 | usize::from(q[2] == m) << 2;
+    let ties = usize::from(q[0] == m) | usize::from(q[1] == m) << 1 | usize::from(q[2] == m) << 2;
     let mask = if explore { 7 } else { ties };
     NTH3[mask][Draw::pick(bits, (mask as u32).count_ones())] as usize
 }
@@ -102,51 +142,70 @@ pub struct McParams {
     pub episode_cap: u32,
     /// The task's τ_max (fixes Boyan's N0 for every budget).
     pub tau_max: u64,
+    pub config: McConfig,
 }
 
 /// One Q(λ) agent in one mountain car, part way through training.
 pub struct McAgent<'a> {
     subgoals: &'a [f64],
     params: McParams,
+    coder: Coder,
     eps_threshold: u64,
     n0: f64,
-    /// `w[i·PER_LAYER + tile][a]`, a = 0..3 (the fourth lane pads the row to 16 bytes).
+    /// `w[i·per_layer + tile][a]`, a = 0..3 (the fourth lane pads the row to 16 bytes).
     w: Vec<[f32; 4]>,
     x: f64,
     v: f64,
+    /// The tiles of (x, v), kept from the step that arrived there.
+    here: Tiles,
     progress: McProgress,
     steps_in_episode: u32,
     episodes: u64,
     alpha: f32,
     /// The last TRACE_LEN (weight row offset, tiles, action), newest at `head`.
-    trace: [(u32, [u32; TILINGS], u8); TRACE_LEN],
+    trace: [(u32, Tiles, u8); TRACE_LEN],
     trace_len: usize,
     head: usize,
 }
 
 impl<'a> McAgent<'a> {
     pub fn new(subgoals: &'a [f64], params: McParams) -> Self {
+        let c = params.config;
+        assert!(
+            (1..=MAX_TILINGS).contains(&c.tilings) && c.tiles >= 1,
+            "bad tile coder {c:?}"
+        );
+        let coder = Coder {
+            tilings: c.tilings,
+            tiles: c.tiles,
+        };
         let n0 = n0(params.tau_max);
-        McAgent {
+        let mut agent = McAgent {
             subgoals,
             params,
+            coder,
             eps_threshold: Draw::epsilon_threshold(EPSILON),
             n0,
-            w: vec![[0.0; 4]; (subgoals.len() + 1) * PER_LAYER],
+            w: vec![[0.0; 4]; (subgoals.len() + 1) * coder.per_layer()],
             x: params.start_x,
             v: 0.0,
+            here: coder.tiles(params.start_x, 0.0),
             progress: McProgress::default(),
             steps_in_episode: 0,
             episodes: 0,
-            alpha: Self::per_tiling(boyan_alpha(ALPHA0, n0, 0)),
-            trace: [(0, [0; TILINGS], 0); TRACE_LEN],
+            alpha: 0.0,
+            trace: [(0, [0; MAX_TILINGS], 0); TRACE_LEN],
             trace_len: 0,
             head: 0,
-        }
+        };
+        agent.alpha = agent.step_size();
+        agent
     }
 
-    fn per_tiling(alpha: f64) -> f32 {
-        (alpha / TILINGS as f64) as f32
+    /// Boyan's rate for the episodes so far, shared among the tilings.
+    fn step_size(&self) -> f32 {
+        let c = self.params.config;
+        (boyan_alpha(c.alpha0, self.n0, self.episodes) / c.tilings as f64) as f32
     }
 
     pub fn episodes(&self) -> u64 {
@@ -154,10 +213,10 @@ impl<'a> McAgent<'a> {
     }
 
     #[inline(always)]
-    fn values(&self, layer: usize, t: &[u32; TILINGS]) -> [f32; 3] {
-        let base = layer * PER_LAYER;
+    fn values(&self, layer: usize, t: &Tiles) -> [f32; 3] {
+        let base = layer * self.coder.per_layer();
         let mut q = [0f32; 3];
-        for &i in t {
+        for &i in &t[..self.coder.tilings] {
             let row = &self.w[base + i as usize];
             q[0] += row[0];
             q[1] += row[1];
@@ -168,32 +227,35 @@ impl<'a> McAgent<'a> {
 
     /// Trains for `steps` more interactions.
     pub fn train<R: RngCore>(&mut self, steps: u64, rng: &mut R) {
-        let decay = LAMBDA as f32; // γ = 1
+        let decay = self.params.config.lambda as f32; // γ = 1
+        let nt = self.coder.tilings;
+        let per_layer = self.coder.per_layer();
         for _ in 0..steps {
             let bits = rng.next_u64();
             let layer = self.progress.reached;
-            let t = tiles(self.x, self.v);
+            let t = self.here;
             let q = self.values(layer, &t);
             let a = choose3(q, bits, Draw::explores(bits, self.eps_threshold));
             let (x2, v2) = step(self.x, self.v, a, self.params.noise, noise_uniform(bits));
             let shaping = self.progress.step(self.subgoals, self.x, x2) as f32;
             let done = x2 > X_GOAL;
+            let t2 = self.coder.tiles(x2, v2);
             let future = if done {
                 0.0
             } else {
-                let q2 = self.values(self.progress.reached, &tiles(x2, v2));
+                let q2 = self.values(self.progress.reached, &t2);
                 q2[0].max(q2[1]).max(q2[2])
             };
             let reward = if done { 0.0 } else { -1.0 };
             let delta = reward + shaping + future - q[a];
 
             self.head = (self.head + 1) % TRACE_LEN;
-            self.trace[self.head] = ((layer * PER_LAYER) as u32, t, a as u8);
+            self.trace[self.head] = ((layer * per_layer) as u32, t, a as u8);
             self.trace_len = (self.trace_len + 1).min(TRACE_LEN);
             let mut coef = self.alpha * delta;
             for h in 0..self.trace_len {
                 let (base, ref ts, ta) = self.trace[(self.head + TRACE_LEN - h) % TRACE_LEN];
-                for &i in ts {
+                for &i in &ts[..nt] {
                     self.w[(base + i) as usize][ta as usize] += coef;
                 }
                 coef *= decay;
@@ -202,15 +264,15 @@ impl<'a> McAgent<'a> {
             self.steps_in_episode += 1;
             if done || self.steps_in_episode == self.params.episode_cap {
                 self.episodes += 1;
-                self.alpha = Self::per_tiling(boyan_alpha(ALPHA0, self.n0, self.episodes));
+                self.alpha = self.step_size();
                 self.x = self.params.start_x;
                 self.v = 0.0;
+                self.here = self.coder.tiles(self.x, 0.0);
                 self.progress = McProgress::default();
                 self.steps_in_episode = 0;
                 self.trace_len = 0;
             } else {
-                self.x = x2;
-                self.v = v2;
+                (self.x, self.v, self.here) = (x2, v2, t2);
             }
         }
     }
@@ -225,7 +287,8 @@ impl<'a> McAgent<'a> {
             let mut steps = self.params.episode_cap;
             for t in 1..=self.params.episode_cap {
                 let bits = rng.next_u64();
-                let a = choose3(self.values(progress.reached, &tiles(x, v)), bits, false);
+                let q = self.values(progress.reached, &self.coder.tiles(x, v));
+                let a = choose3(q, bits, false);
                 let (x2, v2) = step(x, v, a, self.params.noise, noise_uniform(bits));
                 progress.step(self.subgoals, x, x2);
                 if x2 > X_GOAL {
@@ -281,10 +344,15 @@ mod tests {
 
     #[test]
     fn tiles_stay_in_range() {
+        let c = Coder {
+            tilings: 8,
+            tiles: 8,
+        };
+        let area = c.side() * c.side();
         for &(x, v) in &[(X_MIN, -V_MAX), (X_MAX, V_MAX), (0.0, 0.0)] {
-            for (t, &i) in tiles(x, v).iter().enumerate() {
+            for (t, &i) in c.tiles(x, v)[..8].iter().enumerate() {
                 let i = i as usize;
-                assert!(i >= t * SIDE * SIDE && i < (t + 1) * SIDE * SIDE);
+                assert!(i >= t * area && i < (t + 1) * area);
             }
         }
     }
