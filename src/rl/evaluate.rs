@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 
 use super::gridworld::Dynamics;
 use super::mountain_car::{McAgent, McConfig, McParams};
-use super::qlearning::{GridAgent, GridParams};
+use super::qlearning::{GridAgent, GridParams, ALPHA0, N0};
 use super::shaping::GridShaping;
 use super::{Env, RlError, Task};
 
@@ -171,6 +171,8 @@ impl<'a> Runner<'a> {
                         gamma: task.gamma() as f32,
                         wind,
                         episode_cap: task.episode_cap(),
+                        alpha0: ALPHA0,
+                        n0: N0,
                     },
                 }
             }
@@ -219,5 +221,159 @@ impl<'a> Runner<'a> {
                     .collect()
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn gw10() -> Env {
+        Task::Gw10.grid_env(2, 0.01).unwrap()
+    }
+
+    fn car() -> Env {
+        Env::MountainCar {
+            start_x: -0.5,
+            noise: 0.005,
+        }
+    }
+
+    #[test]
+    fn summary_is_mean_and_variance_of_the_mean_of_log_steps() {
+        let e = std::f64::consts::E;
+        let c = summarise(7, &[e, e * e, e * e * e]);
+        assert!((c.y - 2.0).abs() < 1e-12);
+        // Sample variance of (1, 2, 3) is 1; divided by r = 3.
+        assert!((c.y_var - 1.0 / 3.0).abs() < 1e-12);
+        assert!((c.steps_mean - (e + e * e + e * e * e) / 3.0).abs() < 1e-12);
+        assert_eq!(summarise(7, &[5.0]).y_var, 0.0);
+    }
+
+    #[test]
+    fn same_seed_same_result_other_seed_other_result() {
+        let theta = [1.0, 8.0, 7.0, 3.0];
+        let a = score(Task::Gw10, &gw10(), Some(&theta), &[1000], 8, 42).unwrap();
+        let b = score(Task::Gw10, &gw10(), Some(&theta), &[1000], 8, 42).unwrap();
+        let c = score(Task::Gw10, &gw10(), Some(&theta), &[1000], 8, 43).unwrap();
+        assert_eq!(a, b);
+        assert_ne!(a, c);
+    }
+
+    #[test]
+    fn thread_count_does_not_change_the_result() {
+        let run = |threads: usize, task: Task, env: Env, theta: &[f64]| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| score(task, &env, Some(theta), task.budgets(), 6, 5).unwrap())
+        };
+        let theta = [2.0, 7.0, 6.0, 2.0];
+        assert_eq!(
+            run(1, Task::Gw10, gw10(), &theta),
+            run(3, Task::Gw10, gw10(), &theta)
+        );
+        let mc = [-0.9, 0.2];
+        assert_eq!(run(1, Task::Mc, car(), &mc), run(4, Task::Mc, car(), &mc));
+    }
+
+    #[test]
+    fn checkpoints_equal_separate_runs_stopped_there() {
+        let cases: [(Task, Env, Option<&[f64]>); 3] = [
+            (Task::Gw10, gw10(), Some(&[1.0, 8.0, 7.0, 3.0])),
+            (Task::Key, Task::Key.grid_env(1, 0.0).unwrap(), None),
+            (Task::Mc, car(), Some(&[-0.7, 0.1])),
+        ];
+        for (task, env, theta) in cases {
+            let all = score(task, &env, theta, task.budgets(), 4, 11).unwrap();
+            assert_eq!(all.len(), 3);
+            for (i, &tau) in task.budgets().iter().enumerate() {
+                let alone = score(task, &env, theta, &[tau], 4, 11).unwrap();
+                assert_eq!(alone[0], all[i], "{task} at {tau}");
+            }
+        }
+    }
+
+    /// DESIGN §5 / paper Fig. 1b: a first subgoal at the first door and a second past the
+    /// second door make the GW20 agent much faster than the plain one.
+    #[test]
+    fn two_subgoals_beat_the_plain_agent_on_gw20() {
+        let theta = [8.0, 15.0, 16.0, 12.0];
+        let (mut diff, mut var) = (0.0, 0.0);
+        let maps = [0, 9, 17];
+        for (k, &map) in maps.iter().enumerate() {
+            let env = Task::Gw20.grid_env(map, 0.03).unwrap();
+            let plain = score(Task::Gw20, &env, None, &[10_000], 20, k as u64).unwrap()[0];
+            let sub = score(Task::Gw20, &env, Some(&theta), &[10_000], 20, k as u64).unwrap()[0];
+            diff += plain.y - sub.y;
+            var += plain.y_var + sub.y_var;
+        }
+        let z = diff / var.sqrt();
+        assert!(
+            z > 4.0,
+            "subgoals beat the plain agent by only {z:.2} standard errors"
+        );
+    }
+
+    #[test]
+    fn test_set_performance_averages_over_environments() {
+        let envs = [gw10(), Task::Gw10.grid_env(0, 0.0).unwrap()];
+        let theta = [1.0, 8.0, 7.0, 3.0];
+        let p = test_set_performance(Task::Gw10, Some(&theta), &envs, 3).unwrap();
+        // Environment k trains and evaluates like replication k of a one-environment score.
+        let mut steps = vec![];
+        for (k, env) in envs.iter().enumerate() {
+            let runner = Runner::new(Task::Gw10, env, Some(&theta)).unwrap();
+            steps.push(runner.replication(&[1000], 3, k as u64)[0]);
+        }
+        assert_eq!(p.steps_mean, (steps[0] + steps[1]) / 2.0);
+        assert_eq!(p.log_steps_mean, (steps[0].ln() + steps[1].ln()) / 2.0);
+        assert!(matches!(
+            test_set_performance(Task::Gw10, None, &[], 0),
+            Err(RlError::EmptyTestSet)
+        ));
+    }
+
+    #[test]
+    fn bad_requests_are_refused() {
+        let env = gw10();
+        let short = [1.0, 2.0];
+        assert!(matches!(
+            score(Task::Gw10, &env, Some(&short), &[10], 1, 0),
+            Err(RlError::Theta(_))
+        ));
+        let outside = [1.0, 2.0, 3.0, 9.5];
+        assert!(matches!(
+            score(Task::Gw10, &env, Some(&outside), &[10], 1, 0),
+            Err(RlError::Theta(_))
+        ));
+        let nan = [1.0, f64::NAN, 3.0, 4.0];
+        assert!(score(Task::Gw10, &env, Some(&nan), &[10], 1, 0).is_err());
+        for budgets in [&[][..], &[0], &[5, 5], &[7, 3]] {
+            assert_eq!(
+                score(Task::Gw10, &env, None, budgets, 1, 0),
+                Err(RlError::BadBudgets)
+            );
+        }
+        assert_eq!(
+            score(Task::Gw10, &env, None, &[10], 0, 0),
+            Err(RlError::NoReplications)
+        );
+        assert!(matches!(
+            score(
+                Task::Gw20,
+                &Env::Grid { map: 18, wind: 0.0 },
+                None,
+                &[10],
+                1,
+                0
+            ),
+            Err(RlError::BadMap { .. })
+        ));
+        assert!(matches!(
+            score(Task::Mc, &env, None, &[10], 1, 0),
+            Err(RlError::WrongEnv { .. })
+        ));
     }
 }

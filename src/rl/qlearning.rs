@@ -109,6 +109,9 @@ pub struct GridParams {
     pub gamma: f32,
     pub wind: f64,
     pub episode_cap: u32,
+    /// Boyan's α0 and N0 ([`ALPHA0`], [`N0`] on the paper's tasks).
+    pub alpha0: f64,
+    pub n0: f64,
 }
 
 /// One Q-learning agent in one grid environment, part way through training.
@@ -117,6 +120,8 @@ pub struct GridAgent<'a> {
     shaping: &'a GridShaping,
     gamma: f32,
     cap: u32,
+    alpha0: f64,
+    n0: f64,
     eps_threshold: u64,
     wind_threshold: u64,
     /// `q[i·n + e]`: the action values of extended cell e with i subgoals reached.
@@ -136,6 +141,8 @@ impl<'a> GridAgent<'a> {
             shaping,
             gamma: params.gamma,
             cap: params.episode_cap,
+            alpha0: params.alpha0,
+            n0: params.n0,
             eps_threshold: Draw::epsilon_threshold(EPSILON),
             wind_threshold: Draw::wind_threshold(params.wind),
             q: vec![[0.0; 4]; (shaping.k + 1) * dynamics.n],
@@ -143,7 +150,7 @@ impl<'a> GridAgent<'a> {
             reached: 0,
             steps_in_episode: 0,
             episodes: 0,
-            alpha: boyan_alpha(ALPHA0, N0, 0) as f32,
+            alpha: boyan_alpha(params.alpha0, params.n0, 0) as f32,
         }
     }
 
@@ -187,7 +194,7 @@ impl<'a> GridAgent<'a> {
             t += 1;
             if done || t == self.cap {
                 self.episodes += 1;
-                self.alpha = boyan_alpha(ALPHA0, N0, self.episodes) as f32;
+                self.alpha = boyan_alpha(self.alpha0, self.n0, self.episodes) as f32;
                 (e, i, t) = (self.dynamics.start as usize, 0, 0);
             } else {
                 (e, i) = (e2, i2);
@@ -286,6 +293,8 @@ mod tests {
             gamma: 1.0,
             wind: p,
             episode_cap: 10_000,
+            alpha0: ALPHA0,
+            n0: N0,
         };
         let mut agent = GridAgent::new(&d, &s, params);
         agent.q[0] = [0.0, 0.0, 0.0, 1.0];
@@ -312,6 +321,8 @@ mod tests {
             gamma: 1.0,
             wind: 0.0,
             episode_cap: 500,
+            alpha0: ALPHA0,
+            n0: N0,
         };
         let mut agent = GridAgent::new(&d, &s, params);
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(9);
@@ -329,5 +340,40 @@ mod tests {
         assert!(
             (boyan_alpha(0.11, 100.0, 10) - 0.11 * 100.0 / (100.0 + 10f64.powf(1.1))).abs() < 1e-15
         );
+    }
+}
+
+#[cfg(test)]
+mod learning_tests {
+    use super::*;
+    use crate::rl::gridworld::GridMap;
+    use rand::SeedableRng;
+    use rand_xoshiro::Xoshiro256PlusPlus;
+
+    /// With γ < 1 a shorter path is worth more (with γ = 1 and no step cost every path to the
+    /// goal is worth the same), so after enough training the greedy policy on an open 3×6
+    /// room with no wind takes the optimal 2 + 5 = 7 steps from corner to corner. Boyan's
+    /// schedule has a finite sum of step sizes (exponent 1.1), which can freeze Q short of
+    /// convergence, so this test of the update rule uses a large N0 (α ≈ α0 throughout).
+    #[test]
+    fn trained_greedy_policy_is_optimal_on_a_small_room() {
+        let map = GridMap::parse("2 0 0 0 0 0\n0 0 0 0 0 0\n0 0 0 0 0 3\n").unwrap();
+        let d = Dynamics::new(&map);
+        let s = GridShaping::new(&[], d.n, |e| (e / 6, e % 6));
+        let params = GridParams {
+            gamma: 0.9,
+            wind: 0.0,
+            episode_cap: 100,
+            alpha0: ALPHA0,
+            n0: 1e12,
+        };
+        for seed in 0..10 {
+            let mut agent = GridAgent::new(&d, &s, params);
+            let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+            agent.train(100_000, &mut rng);
+            for _ in 0..20 {
+                assert_eq!(agent.greedy_steps(&mut rng), 7, "seed {seed}");
+            }
+        }
     }
 }
