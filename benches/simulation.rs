@@ -60,6 +60,22 @@ fn single_thread(c: &mut Criterion) {
                         agent.episodes()
                     })
                 });
+                for k in [2usize, 4, 8] {
+                    let name = format!("{task}_lockstep{k}");
+                    g.throughput(Throughput::Elements(STEPS * k as u64));
+                    g.bench_function(BenchmarkId::from_parameter(name), |b| {
+                        b.iter(|| {
+                            let fresh = GridAgent::new(&d, &s, params);
+                            let mut agents = vec![fresh; k];
+                            let mut rngs: Vec<_> = (0..k as u64)
+                                .map(Xoshiro256PlusPlus::seed_from_u64)
+                                .collect();
+                            GridAgent::train_together(&mut agents, &mut rngs, STEPS);
+                            agents[0].episodes()
+                        })
+                    });
+                    g.throughput(Throughput::Elements(STEPS));
+                }
             }
             Env::MountainCar { start_x, noise } => {
                 let params = McParams {

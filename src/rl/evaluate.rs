@@ -54,10 +54,8 @@ pub fn score(
         return Err(RlError::NoReplications);
     }
     let runner = Runner::new(task, env, theta)?;
-    let steps: Vec<Vec<f64>> = (0..reps as u64)
-        .into_par_iter()
-        .map(|j| runner.replication(budgets, seed, j))
-        .collect();
+    let jobs: Vec<(&Runner, u64)> = (0..reps as u64).map(|j| (&runner, j)).collect();
+    let steps = run_all(&jobs, budgets, seed);
     Ok(budgets
         .iter()
         .enumerate()
@@ -84,11 +82,10 @@ pub fn test_set_performance(
         .iter()
         .map(|env| Runner::new(task, env, theta))
         .collect::<Result<Vec<_>, _>>()?;
-    let budgets = [task.tau_max()];
-    let steps: Vec<f64> = runners
-        .par_iter()
-        .enumerate()
-        .map(|(k, r)| r.replication(&budgets, seed, k as u64)[0])
+    let jobs: Vec<(&Runner, u64)> = runners.iter().zip(0..).collect();
+    let steps: Vec<f64> = run_all(&jobs, &[task.tau_max()], seed)
+        .into_iter()
+        .map(|s| s[0])
         .collect();
     let n = steps.len() as f64;
     Ok(TestPerformance {
@@ -137,13 +134,53 @@ pub(crate) fn stream(seed: u64, rep: u64, purpose: u64, detail: u64) -> Xoshiro2
     Xoshiro256PlusPlus::seed_from_u64(mix(mix(mix(mix(seed) ^ rep) ^ purpose) ^ detail))
 }
 
+/// Grid replications trained together on one thread (see [`GridAgent::train_together`]).
+const LOCKSTEP: usize = 4;
+
+/// Greedy steps at each budget of every (runner, replication) job, in job order: groups of
+/// [`LOCKSTEP`] jobs in parallel.
+fn run_all(jobs: &[(&Runner, u64)], budgets: &[u64], seed: u64) -> Vec<Vec<f64>> {
+    jobs.par_chunks(LOCKSTEP)
+        .flat_map_iter(|group| run_group(group, budgets, seed))
+        .collect()
+}
+
+fn run_group(group: &[(&Runner, u64)], budgets: &[u64], seed: u64) -> Vec<Vec<f64>> {
+    let mut agents: Vec<GridAgent> = group
+        .iter()
+        .filter_map(|(r, _)| match r {
+            Runner::Grid(fresh) => Some(fresh.clone()),
+            Runner::Car { .. } => None,
+        })
+        .collect();
+    if agents.len() < group.len() {
+        return group
+            .iter()
+            .map(|(r, j)| r.replication(budgets, seed, *j))
+            .collect();
+    }
+    let mut rngs: Vec<_> = group
+        .iter()
+        .map(|(_, j)| stream(seed, *j, TRAIN, 0))
+        .collect();
+    let mut out = vec![Vec::with_capacity(budgets.len()); group.len()];
+    let mut done = 0;
+    for &tau in budgets {
+        GridAgent::train_together(&mut agents, &mut rngs, tau - done);
+        done = tau;
+        for ((agent, (_, j)), o) in agents.iter().zip(group).zip(&mut out) {
+            o.push(f64::from(
+                agent.greedy_steps(&mut stream(seed, *j, EVAL, tau)),
+            ));
+        }
+    }
+    out
+}
+
 /// Everything one environment and design need, built once and shared by the replications.
 enum Runner<'a> {
-    Grid {
-        dynamics: Dynamics,
-        shaping: GridShaping,
-        params: GridParams,
-    },
+    /// A fresh agent, cloned by each replication.
+    Grid(GridAgent),
     Car {
         subgoals: &'a [f64],
         params: McParams,
@@ -164,17 +201,14 @@ impl<'a> Runner<'a> {
                     let (r, c, _) = dynamics.position(e);
                     (r, c)
                 });
-                Runner::Grid {
-                    dynamics,
-                    shaping,
-                    params: GridParams {
-                        gamma: task.gamma() as f32,
-                        wind,
-                        episode_cap: task.episode_cap(),
-                        alpha0: ALPHA0,
-                        n0: N0,
-                    },
-                }
+                let params = GridParams {
+                    gamma: task.gamma() as f32,
+                    wind,
+                    episode_cap: task.episode_cap(),
+                    alpha0: ALPHA0,
+                    n0: N0,
+                };
+                Runner::Grid(GridAgent::new(&dynamics, &shaping, params))
             }
             Env::MountainCar { start_x, noise } => Runner::Car {
                 subgoals: theta,
@@ -189,17 +223,14 @@ impl<'a> Runner<'a> {
         })
     }
 
-    /// Greedy steps of replication `rep` at each budget.
+    /// Greedy steps of replication `rep` at each budget, trained alone (the reference that
+    /// lock-step training must reproduce).
     fn replication(&self, budgets: &[u64], seed: u64, rep: u64) -> Vec<f64> {
         let mut train = stream(seed, rep, TRAIN, 0);
         let mut done = 0;
         match self {
-            Runner::Grid {
-                dynamics,
-                shaping,
-                params,
-            } => {
-                let mut agent = GridAgent::new(dynamics, shaping, *params);
+            Runner::Grid(fresh) => {
+                let mut agent = fresh.clone();
                 budgets
                     .iter()
                     .map(|&tau| {
@@ -314,6 +345,20 @@ mod tests {
             z > 4.0,
             "subgoals beat the plain agent by only {z:.2} standard errors"
         );
+    }
+
+    #[test]
+    fn lock_step_training_equals_training_alone() {
+        let theta = [2.0, 8.0, 14.0, 12.0];
+        let env = Task::Gw20.grid_env(6, 0.04).unwrap();
+        let runner = Runner::new(Task::Gw20, &env, Some(&theta)).unwrap();
+        let budgets = [300, 2000, 5000];
+        let jobs: Vec<(&Runner, u64)> = (0..7).map(|j| (&runner, j)).collect();
+        let together = run_all(&jobs, &budgets, 8);
+        for (j, steps) in together.iter().enumerate() {
+            assert_eq!(*steps, runner.replication(&budgets, 8, j as u64), "rep {j}");
+        }
+        assert!(together.iter().any(|s| s[2] < 1000.0), "some agents learn");
     }
 
     #[test]

@@ -85,9 +85,19 @@ const NTH_SET: [[u8; 4]; 16] = {
     t
 };
 
+/// Q values are never NaN, so the plain comparison (one `maxss` each) is exact here.
+#[inline(always)]
+fn max2(a: f32, b: f32) -> f32 {
+    if a > b {
+        a
+    } else {
+        b
+    }
+}
+
 #[inline(always)]
 fn max4(q: &[f32; 4]) -> f32 {
-    q[0].max(q[1]).max(q[2].max(q[3]))
+    max2(max2(q[0], q[1]), max2(q[2], q[3]))
 }
 
 /// ε-greedy choice among 4 actions with uniform tie-breaking; `explore` forces a uniform
@@ -100,7 +110,8 @@ pub fn choose4(q: &[f32; 4], bits: u64, explore: bool) -> usize {
         | usize::from(q[2] == m) << 2
         | usize::from(q[3] == m) << 3;
     let mask = if explore { 15 } else { ties };
-    NTH_SET[mask][Draw::pick(bits, (mask as u32).count_ones())] as usize
+    // `& 3` and `& 15` are no-ops (pick < count ≤ 4) that spare the bounds checks.
+    NTH_SET[mask & 15][Draw::pick(bits, (mask as u32).count_ones()) & 3] as usize
 }
 
 /// The fixed settings of one grid learner.
@@ -114,40 +125,73 @@ pub struct GridParams {
     pub n0: f64,
 }
 
+/// A step of the augmented MDP, precompiled: the next augmented state (bit 31 set when it is
+/// a goal) and the reward, extrinsic plus shaping.
+#[derive(Debug, Clone, Copy, Default)]
+struct Transition {
+    next: u32,
+    reward: f32,
+}
+
+const DONE: u32 = 1 << 31;
+
 /// One Q-learning agent in one grid environment, part way through training.
-pub struct GridAgent<'a> {
-    dynamics: &'a Dynamics,
-    shaping: &'a GridShaping,
+///
+/// Augmented states are s = i·n + e (i subgoals reached, extended cell e). Their transitions
+/// are compiled once into one table (clone a fresh agent to start another replication), so a training step is one random draw, two Q-row loads,
+/// one transition load and one store. Goal states are never left through an update, so their
+/// Q rows stay 0 and bootstrapping from them needs no branch.
+#[derive(Debug, Clone)]
+pub struct GridAgent {
+    start: u32,
     gamma: f32,
     cap: u32,
     alpha0: f64,
     n0: f64,
     eps_threshold: u64,
     wind_threshold: u64,
-    /// `q[i·n + e]`: the action values of extended cell e with i subgoals reached.
+    /// `trans[4·s + a]`.
+    trans: Vec<Transition>,
+    /// `q[s]`: the action values of augmented state s.
     q: Vec<[f32; 4]>,
-    cell: usize,
-    reached: usize,
+    state: u32,
     steps_in_episode: u32,
     episodes: u64,
     alpha: f32,
 }
 
-impl<'a> GridAgent<'a> {
-    pub fn new(dynamics: &'a Dynamics, shaping: &'a GridShaping, params: GridParams) -> Self {
+impl GridAgent {
+    pub fn new(dynamics: &Dynamics, shaping: &GridShaping, params: GridParams) -> Self {
         assert_eq!(dynamics.n, shaping.n, "shaping built for another grid");
+        let n = dynamics.n;
+        let states = (shaping.k + 1) * n;
+        assert!(states < DONE as usize, "too many augmented states");
+        let gamma = params.gamma;
+        let mut trans = vec![Transition::default(); 4 * states];
+        for i in 0..=shaping.k {
+            for e in 0..n {
+                for a in 0..4 {
+                    let e2 = dynamics.next[4 * e + a] as usize;
+                    let (shaped, i2) = shaping.step(gamma, i, e, e2);
+                    let done = dynamics.goal[e2];
+                    trans[4 * (i * n + e) + a] = Transition {
+                        next: (i2 * n + e2) as u32 | if done { DONE } else { 0 },
+                        reward: f32::from(u8::from(done)) + shaped,
+                    };
+                }
+            }
+        }
         GridAgent {
-            dynamics,
-            shaping,
-            gamma: params.gamma,
+            start: u32::from(dynamics.start),
+            gamma,
             cap: params.episode_cap,
             alpha0: params.alpha0,
             n0: params.n0,
             eps_threshold: Draw::epsilon_threshold(EPSILON),
             wind_threshold: Draw::wind_threshold(params.wind),
-            q: vec![[0.0; 4]; (shaping.k + 1) * dynamics.n],
-            cell: dynamics.start as usize,
-            reached: 0,
+            trans,
+            q: vec![[0.0; 4]; states],
+            state: u32::from(dynamics.start),
             steps_in_episode: 0,
             episodes: 0,
             alpha: boyan_alpha(params.alpha0, params.n0, 0) as f32,
@@ -158,71 +202,80 @@ impl<'a> GridAgent<'a> {
         self.episodes
     }
 
+    /// `q()[i·n + e]`: the action values of extended cell e with i subgoals reached.
     pub fn q(&self) -> &[[f32; 4]] {
         &self.q
     }
 
     /// Trains for `steps` more interactions.
     pub fn train<R: RngCore>(&mut self, steps: u64, rng: &mut R) {
-        let n = self.dynamics.n;
-        let next = &self.dynamics.next[..];
-        let goal = &self.dynamics.goal[..];
-        let phi = &self.shaping.phi[..];
-        let reach = &self.shaping.reach[..];
-        let q = &mut self.q[..];
-        let gamma = self.gamma;
-        let (mut e, mut i) = (self.cell, self.reached);
-        let mut t = self.steps_in_episode;
         for _ in 0..steps {
-            let bits = rng.next_u64();
-            let s = i * n + e;
-            let a = choose4(&q[s], bits, Draw::explores(bits, self.eps_threshold));
-            let moved = if Draw::blows(bits, self.wind_threshold) {
-                Draw::wind_action(bits)
-            } else {
-                a
-            };
-            let e2 = next[4 * e + moved] as usize;
-            let done = goal[e2];
-            let base = i * n;
-            let shaping = gamma * phi[base + e2] - phi[base + e];
-            let i2 = i + reach[base + e2] as usize;
-            let s2 = i2 * n + e2;
-            let future = if done { 0.0 } else { gamma * max4(&q[s2]) };
-            let target = f32::from(u8::from(done)) + shaping + future;
-            q[s][a] += self.alpha * (target - q[s][a]);
-            t += 1;
-            if done || t == self.cap {
-                self.episodes += 1;
-                self.alpha = boyan_alpha(self.alpha0, self.n0, self.episodes) as f32;
-                (e, i, t) = (self.dynamics.start as usize, 0, 0);
-            } else {
-                (e, i) = (e2, i2);
+            self.step(rng);
+        }
+    }
+
+    /// Trains several agents (each on its own stream) for `steps` interactions each, in
+    /// lock-step: their steps are independent, so the processor overlaps them and hides the
+    /// latency of each agent's chain of dependent loads. Every agent ends exactly as if it had
+    /// been trained alone.
+    pub fn train_together<R: RngCore>(agents: &mut [GridAgent], rngs: &mut [R], steps: u64) {
+        assert_eq!(agents.len(), rngs.len(), "one stream per agent");
+        for _ in 0..steps {
+            for (agent, rng) in agents.iter_mut().zip(rngs.iter_mut()) {
+                agent.step(rng);
             }
         }
-        (self.cell, self.reached, self.steps_in_episode) = (e, i, t);
+    }
+
+    #[inline(always)]
+    fn step<R: RngCore>(&mut self, rng: &mut R) {
+        let bits = rng.next_u64();
+        let s = self.state as usize;
+        debug_assert!(s < self.q.len() && 4 * self.q.len() == self.trans.len());
+        // SAFETY: every state the agent can be in is the start or a `next` entry of `trans`,
+        // all built in `new` below `q.len()`; `a` and `moved` are < 4, and `trans` holds
+        // 4 entries per state. The hot loop is latency-bound, so the checks cost ~15 %.
+        let qs = unsafe { *self.q.get_unchecked(s) };
+        let a = choose4(&qs, bits, Draw::explores(bits, self.eps_threshold));
+        let moved = if Draw::blows(bits, self.wind_threshold) {
+            Draw::wind_action(bits)
+        } else {
+            a
+        };
+        let tr = unsafe { *self.trans.get_unchecked(4 * s + moved) };
+        let s2 = tr.next & !DONE;
+        let target = tr.reward + self.gamma * max4(unsafe { self.q.get_unchecked(s2 as usize) });
+        let q = unsafe { self.q.get_unchecked_mut(s).get_unchecked_mut(a) };
+        *q += self.alpha * (target - *q);
+        self.steps_in_episode += 1;
+        if tr.next & DONE != 0 || self.steps_in_episode == self.cap {
+            self.episodes += 1;
+            self.alpha = boyan_alpha(self.alpha0, self.n0, self.episodes) as f32;
+            self.state = self.start;
+            self.steps_in_episode = 0;
+        } else {
+            self.state = s2;
+        }
     }
 
     /// Steps the greedy policy takes from the start to a goal (capped at the episode cap):
     /// the wind still blows, ties are still broken at random, the subgoal counter still
     /// advances; nothing is learned.
     pub fn greedy_steps<R: RngCore>(&self, rng: &mut R) -> u32 {
-        let n = self.dynamics.n;
-        let (mut e, mut i) = (self.dynamics.start as usize, 0);
+        let mut s = self.start as usize;
         for t in 1..=self.cap {
             let bits = rng.next_u64();
-            let a = choose4(&self.q[i * n + e], bits, false);
+            let a = choose4(&self.q[s], bits, false);
             let moved = if Draw::blows(bits, self.wind_threshold) {
                 Draw::wind_action(bits)
             } else {
                 a
             };
-            let e2 = self.dynamics.next[4 * e + moved] as usize;
-            if self.dynamics.goal[e2] {
+            let tr = self.trans[4 * s + moved];
+            if tr.next & DONE != 0 {
                 return t;
             }
-            i += self.shaping.reach[i * n + e2] as usize;
-            e = e2;
+            s = tr.next as usize;
         }
         self.cap
     }
