@@ -146,32 +146,70 @@ fn run_all(jobs: &[(&Runner, u64)], budgets: &[u64], seed: u64) -> Vec<Vec<f64>>
 }
 
 fn run_group(group: &[(&Runner, u64)], budgets: &[u64], seed: u64) -> Vec<Vec<f64>> {
-    let mut agents: Vec<GridAgent> = group
+    let grids: Vec<GridAgent> = group
         .iter()
         .filter_map(|(r, _)| match r {
             Runner::Grid(fresh) => Some(fresh.clone()),
             Runner::Car { .. } => None,
         })
         .collect();
-    if agents.len() < group.len() {
-        return group
-            .iter()
-            .map(|(r, j)| r.replication(budgets, seed, *j))
-            .collect();
-    }
-    let mut rngs: Vec<_> = group
+    let cars: Vec<McAgent> = group
+        .iter()
+        .filter_map(|(r, _)| match r {
+            Runner::Car { subgoals, params } => Some(McAgent::new(subgoals, *params)),
+            Runner::Grid(_) => None,
+        })
+        .collect();
+    let rngs: Vec<_> = group
         .iter()
         .map(|(_, j)| stream(seed, *j, TRAIN, 0))
         .collect();
-    let mut out = vec![Vec::with_capacity(budgets.len()); group.len()];
+    let reps: Vec<u64> = group.iter().map(|(_, j)| *j).collect();
+    if grids.len() == group.len() {
+        lock_step(
+            grids,
+            rngs,
+            &reps,
+            budgets,
+            seed,
+            GridAgent::train_together,
+            |a, r| f64::from(a.greedy_steps(r)),
+        )
+    } else if cars.len() == group.len() {
+        lock_step(
+            cars,
+            rngs,
+            &reps,
+            budgets,
+            seed,
+            McAgent::train_together,
+            |a, r| a.greedy_steps(r),
+        )
+    } else {
+        group
+            .iter()
+            .map(|(r, j)| r.replication(budgets, seed, *j))
+            .collect()
+    }
+}
+
+/// Trains `agents` together through the budgets, evaluating each at every one.
+fn lock_step<A>(
+    mut agents: Vec<A>,
+    mut rngs: Vec<Xoshiro256PlusPlus>,
+    reps: &[u64],
+    budgets: &[u64],
+    seed: u64,
+    train: impl Fn(&mut [A], &mut [Xoshiro256PlusPlus], u64),
+    greedy: impl Fn(&A, &mut Xoshiro256PlusPlus) -> f64,
+) -> Vec<Vec<f64>> {
+    let mut out = vec![Vec::with_capacity(budgets.len()); agents.len()];
     let mut done = 0;
     for &tau in budgets {
-        GridAgent::train_together(&mut agents, &mut rngs, tau - done);
+        train(&mut agents, &mut rngs, tau - done);
         done = tau;
-        for ((agent, (_, j)), o) in agents.iter().zip(group).zip(&mut out) {
-            o.push(f64::from(
-                agent.greedy_steps(&mut stream(seed, *j, EVAL, tau)),
-            ));
+        for ((agent, &j), o) in agents.iter().zip(reps).zip(&mut out) {
+            o.push(greedy(agent, &mut stream(seed, j, EVAL, tau)));
         }
     }
     out
@@ -349,16 +387,26 @@ mod tests {
 
     #[test]
     fn lock_step_training_equals_training_alone() {
-        let theta = [2.0, 8.0, 14.0, 12.0];
-        let env = Task::Gw20.grid_env(6, 0.04).unwrap();
-        let runner = Runner::new(Task::Gw20, &env, Some(&theta)).unwrap();
-        let budgets = [300, 2000, 5000];
-        let jobs: Vec<(&Runner, u64)> = (0..7).map(|j| (&runner, j)).collect();
-        let together = run_all(&jobs, &budgets, 8);
-        for (j, steps) in together.iter().enumerate() {
-            assert_eq!(*steps, runner.replication(&budgets, 8, j as u64), "rep {j}");
+        let gw = [2.0, 8.0, 14.0, 12.0];
+        let mc = [-0.8, 0.3];
+        let cases: [(Task, Env, &[f64]); 2] = [
+            (Task::Gw20, Task::Gw20.grid_env(6, 0.04).unwrap(), &gw),
+            (Task::Mc, car(), &mc),
+        ];
+        for (task, env, theta) in cases {
+            let runner = Runner::new(task, &env, Some(theta)).unwrap();
+            let budgets = [300, 2000, 5000];
+            let jobs: Vec<(&Runner, u64)> = (0..7).map(|j| (&runner, j)).collect();
+            let together = run_all(&jobs, &budgets, 8);
+            for (j, steps) in together.iter().enumerate() {
+                let alone = runner.replication(&budgets, 8, j as u64);
+                assert_eq!(*steps, alone, "{task} rep {j}");
+            }
+            assert!(
+                together.iter().any(|s| *s != together[0]),
+                "{task}: replications differ"
+            );
         }
-        assert!(together.iter().any(|s| s[2] < 1000.0), "some agents learn");
     }
 
     #[test]

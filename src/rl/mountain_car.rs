@@ -20,14 +20,15 @@ pub const X_MAX: f64 = 0.6;
 pub const V_MAX: f64 = 0.07;
 pub const X_GOAL: f64 = 0.5;
 
-/// Most tilings an approximator may have.
-pub const MAX_TILINGS: usize = 16;
-pub const TRACE_LEN: usize = 5;
+/// Tilings of the tile coder (fixed at compile time so the per-tiling loops unroll; 8 and
+/// 12 were measured worse, see README "Simulation").
+pub const TILINGS: usize = 16;
+pub const TRACE_LEN: usize = 3;
 
 /// The approximator's settings; `Default` is the measured choice.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct McConfig {
-    pub tilings: usize,
+    /// Tiles per dimension of each tiling.
     pub tiles: usize,
     pub lambda: f64,
     /// Step size α0 of the whole approximator (each tiling gets α0 / tilings).
@@ -35,13 +36,13 @@ pub struct McConfig {
 }
 
 impl Default for McConfig {
-    /// Measured on the plain agent at τ = 10 000 (README "Simulation"): 16 tilings of 6×6
-    /// with α0 = 2 and λ = 0.2 learn fastest; finer grids, fewer tilings or smaller steps
-    /// learn less in 50 episodes, and α0 ≥ 3 diverges.
+    /// Measured on 300 plain agents at τ = 10 000 (README "Simulation"): 16 tilings of 5×5
+    /// with α0 = 2 and λ = 0.2 learn among the fastest (mean greedy episode 137 steps, 3 %
+    /// at the cap); finer grids, fewer tilings or smaller steps learn less in 50 episodes,
+    /// and α0 ≥ 3 diverges.
     fn default() -> Self {
         McConfig {
-            tilings: 16,
-            tiles: 6,
+            tiles: 5,
             lambda: 0.2,
             alpha0: 2.0,
         }
@@ -76,39 +77,53 @@ fn noise_uniform(bits: u64) -> f64 {
 }
 
 /// Active tiles of each tiling at a point, as weight-row indices within a layer.
-type Tiles = [u32; MAX_TILINGS];
+type Tiles = [u32; TILINGS];
 
 /// The tile coder: `tilings` grids of (tiles + 1)² tiles (one extra row and column so every
-/// offset grid still covers the box).
+/// offset grid still covers the box), with asymmetric offsets (1, 3)·t/T as Sutton & Barto
+/// recommend, precomputed.
 #[derive(Debug, Clone, Copy)]
 struct Coder {
-    tilings: usize,
     tiles: usize,
+    offset_x: [f64; TILINGS],
+    offset_v: [f64; TILINGS],
 }
 
 impl Coder {
+    fn new(tiles: usize) -> Self {
+        let mut offset_x = [0.0; TILINGS];
+        let mut offset_v = [0.0; TILINGS];
+        for t in 0..TILINGS {
+            offset_x[t] = t as f64 / TILINGS as f64;
+            offset_v[t] = ((3 * t) % TILINGS) as f64 / TILINGS as f64;
+        }
+        Coder {
+            tiles,
+            offset_x,
+            offset_v,
+        }
+    }
+
     fn side(&self) -> usize {
         self.tiles + 1
     }
 
     fn per_layer(&self) -> usize {
-        self.tilings * self.side() * self.side()
+        TILINGS * self.side() * self.side()
     }
 
     #[inline(always)]
     fn tiles(&self, x: f64, v: f64) -> Tiles {
         let g = self.tiles as f64;
-        let xs = (x - X_MIN) / (X_MAX - X_MIN) * g;
-        let vs = (v + V_MAX) / (2.0 * V_MAX) * g;
+        let xs = (x - X_MIN) * (g / (X_MAX - X_MIN));
+        let vs = (v + V_MAX) * (g / (2.0 * V_MAX));
         let side = self.side();
-        let mut out = [0u32; MAX_TILINGS];
-        for (t, o) in out.iter_mut().enumerate().take(self.tilings) {
-            // Asymmetric offsets (1, 3)·t/T, as Sutton & Barto recommend.
-            let ox = (t % self.tilings) as f64 / self.tilings as f64;
-            let ov = ((3 * t) % self.tilings) as f64 / self.tilings as f64;
-            let ix = ((xs + ox) as usize).min(self.tiles);
-            let iv = ((vs + ov) as usize).min(self.tiles);
-            *o = (t * side * side + ix * side + iv) as u32;
+        let mut out = [0u32; TILINGS];
+        for (t, o) in out.iter_mut().enumerate() {
+            // Through i32: a signed conversion is one instruction, an unsigned one a branch.
+            let ix = ((xs + self.offset_x[t]) as i32 as usize).min(self.tiles);
+            let iv = ((vs + self.offset_v[t]) as i32 as usize).min(self.tiles);
+            *o = ((t * side + ix) * side + iv) as u32;
         }
         out
     }
@@ -146,6 +161,7 @@ pub struct McParams {
 }
 
 /// One Q(λ) agent in one mountain car, part way through training.
+#[derive(Debug, Clone)]
 pub struct McAgent<'a> {
     subgoals: &'a [f64],
     params: McParams,
@@ -171,14 +187,8 @@ pub struct McAgent<'a> {
 impl<'a> McAgent<'a> {
     pub fn new(subgoals: &'a [f64], params: McParams) -> Self {
         let c = params.config;
-        assert!(
-            (1..=MAX_TILINGS).contains(&c.tilings) && c.tiles >= 1,
-            "bad tile coder {c:?}"
-        );
-        let coder = Coder {
-            tilings: c.tilings,
-            tiles: c.tiles,
-        };
+        assert!(c.tiles >= 1, "bad tile coder {c:?}");
+        let coder = Coder::new(c.tiles);
         let n0 = n0(params.tau_max);
         let mut agent = McAgent {
             subgoals,
@@ -194,7 +204,7 @@ impl<'a> McAgent<'a> {
             steps_in_episode: 0,
             episodes: 0,
             alpha: 0.0,
-            trace: [(0, [0; MAX_TILINGS], 0); TRACE_LEN],
+            trace: [(0, [0; TILINGS], 0); TRACE_LEN],
             trace_len: 0,
             head: 0,
         };
@@ -205,7 +215,7 @@ impl<'a> McAgent<'a> {
     /// Boyan's rate for the episodes so far, shared among the tilings.
     fn step_size(&self) -> f32 {
         let c = self.params.config;
-        (boyan_alpha(c.alpha0, self.n0, self.episodes) / c.tilings as f64) as f32
+        (boyan_alpha(c.alpha0, self.n0, self.episodes) / TILINGS as f64) as f32
     }
 
     pub fn episodes(&self) -> u64 {
@@ -216,8 +226,11 @@ impl<'a> McAgent<'a> {
     fn values(&self, layer: usize, t: &Tiles) -> [f32; 3] {
         let base = layer * self.coder.per_layer();
         let mut q = [0f32; 3];
-        for &i in &t[..self.coder.tilings] {
-            let row = &self.w[base + i as usize];
+        debug_assert!(base + self.coder.per_layer() <= self.w.len());
+        for &i in t {
+            // SAFETY: tile indices are < per_layer by construction of `Coder::tiles` (clamped
+            // to the grid), and layers ≤ k have their rows in `w`.
+            let row = unsafe { self.w.get_unchecked(base + i as usize) };
             q[0] += row[0];
             q[1] += row[1];
             q[2] += row[2];
@@ -227,10 +240,28 @@ impl<'a> McAgent<'a> {
 
     /// Trains for `steps` more interactions.
     pub fn train<R: RngCore>(&mut self, steps: u64, rng: &mut R) {
-        let decay = self.params.config.lambda as f32; // γ = 1
-        let nt = self.coder.tilings;
-        let per_layer = self.coder.per_layer();
         for _ in 0..steps {
+            self.step(rng);
+        }
+    }
+
+    /// Trains several agents (each on its own stream) for `steps` interactions each, in
+    /// lock-step so the processor overlaps their independent work; every agent ends exactly
+    /// as if trained alone.
+    pub fn train_together<R: RngCore>(agents: &mut [McAgent<'_>], rngs: &mut [R], steps: u64) {
+        assert_eq!(agents.len(), rngs.len(), "one stream per agent");
+        for _ in 0..steps {
+            for (agent, rng) in agents.iter_mut().zip(rngs.iter_mut()) {
+                agent.step(rng);
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn step<R: RngCore>(&mut self, rng: &mut R) {
+        let decay = self.params.config.lambda as f32; // γ = 1
+        let per_layer = self.coder.per_layer();
+        {
             let bits = rng.next_u64();
             let layer = self.progress.reached;
             let t = self.here;
@@ -255,8 +286,14 @@ impl<'a> McAgent<'a> {
             let mut coef = self.alpha * delta;
             for h in 0..self.trace_len {
                 let (base, ref ts, ta) = self.trace[(self.head + TRACE_LEN - h) % TRACE_LEN];
-                for &i in &ts[..nt] {
-                    self.w[(base + i) as usize][ta as usize] += coef;
+                for &i in ts {
+                    // SAFETY: as in `values`; actions are < 3.
+                    unsafe {
+                        *self
+                            .w
+                            .get_unchecked_mut((base + i) as usize)
+                            .get_unchecked_mut(ta as usize) += coef;
+                    }
                 }
                 coef *= decay;
             }
@@ -344,13 +381,10 @@ mod tests {
 
     #[test]
     fn tiles_stay_in_range() {
-        let c = Coder {
-            tilings: 8,
-            tiles: 8,
-        };
+        let c = Coder::new(5);
         let area = c.side() * c.side();
         for &(x, v) in &[(X_MIN, -V_MAX), (X_MAX, V_MAX), (0.0, 0.0)] {
-            for (t, &i) in c.tiles(x, v)[..8].iter().enumerate() {
+            for (t, &i) in c.tiles(x, v).iter().enumerate() {
                 let i = i as usize;
                 assert!(i >= t * area && i < (t + 1) * area);
             }
