@@ -388,14 +388,13 @@ mod tests {
     #[test]
     fn lock_step_training_equals_training_alone() {
         let gw = [2.0, 8.0, 14.0, 12.0];
-        let mc = [-0.8, 0.3];
-        let cases: [(Task, Env, &[f64]); 2] = [
-            (Task::Gw20, Task::Gw20.grid_env(6, 0.04).unwrap(), &gw),
-            (Task::Mc, car(), &mc),
+        let cases: [(Task, Env, Option<&[f64]>); 2] = [
+            (Task::Gw20, Task::Gw20.grid_env(6, 0.04).unwrap(), Some(&gw)),
+            (Task::Mc, car(), None),
         ];
         for (task, env, theta) in cases {
-            let runner = Runner::new(task, &env, Some(theta)).unwrap();
-            let budgets = [300, 2000, 5000];
+            let runner = Runner::new(task, &env, theta).unwrap();
+            let budgets = [300, 5000, 10_000];
             let jobs: Vec<(&Runner, u64)> = (0..7).map(|j| (&runner, j)).collect();
             let together = run_all(&jobs, &budgets, 8);
             for (j, steps) in together.iter().enumerate() {
