@@ -408,6 +408,19 @@ mod tests {
         }
     }
 
+    /// DESIGN §5: the plain MC agent must learn within τ_max — most greedy episodes ending
+    /// well before the 200-step cap (measured mean ≈ 137 over 300 agents).
+    #[test]
+    fn plain_mountain_car_agent_learns_within_tau_max() {
+        let c = score(Task::Mc, &car(), None, &[1000, 10_000], 30, 1).unwrap();
+        assert!(c[0].steps_mean > 185.0, "1000 steps: {}", c[0].steps_mean);
+        assert!(
+            c[1].steps_mean < 170.0,
+            "learnt only to {}",
+            c[1].steps_mean
+        );
+    }
+
     #[test]
     fn test_set_performance_averages_over_environments() {
         let envs = [gw10(), Task::Gw10.grid_env(0, 0.0).unwrap()];
