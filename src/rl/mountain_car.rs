@@ -7,7 +7,7 @@
 //! Approximator (chosen by measurement, see [`McConfig::default`] and README "Simulation"):
 //! tile coding with asymmetrically offset tilings over (x, v), one weight set per subgoal
 //! count i, and Q(λ) with eligibility traces λ = 0.2 as the authors used, truncated after
-//! [`TRACE_LEN`] steps ((γλ)^TRACE_LEN < 10⁻³). Traces are not cut after exploratory actions
+//! [`TRACE_LEN`] steps ((γλ)^TRACE_LEN < 1 %). Traces are not cut after exploratory actions
 //! ("naive" Q(λ)), accumulate, and restart with every episode.
 
 use rand::RngCore;
@@ -24,6 +24,8 @@ pub const X_GOAL: f64 = 0.5;
 /// 12 were measured worse, see README "Simulation").
 pub const TILINGS: usize = 16;
 pub const TRACE_LEN: usize = 3;
+/// Ring capacity for the trace (a power of two, so indexing is a mask).
+const TRACE_RING: usize = 4;
 
 /// The approximator's settings; `Default` is the measured choice.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -79,29 +81,23 @@ fn noise_uniform(bits: u64) -> f64 {
 /// Active tiles of each tiling at a point, as weight-row indices within a layer.
 type Tiles = [u32; TILINGS];
 
-/// The tile coder: `tilings` grids of (tiles + 1)² tiles (one extra row and column so every
-/// offset grid still covers the box), with asymmetric offsets (1, 3)·t/T as Sutton & Barto
-/// recommend, precomputed.
+/// The tile coder: [`TILINGS`] grids of (tiles + 1)² tiles (one extra row and column so every
+/// offset grid still covers the box), with asymmetric offsets (1, 3)·t/T of a tile as Sutton
+/// & Barto recommend. Tiling t's column is ⌊x̂ + t/T⌋ = ⌊(⌊T·x̂⌋ + t) / T⌋ for x̂ ≥ 0 (x̂ the
+/// position in tile units), so one conversion per coordinate serves every tiling and the rest
+/// is integer shifts.
 #[derive(Debug, Clone, Copy)]
 struct Coder {
     tiles: usize,
-    offset_x: [f64; TILINGS],
-    offset_v: [f64; TILINGS],
 }
+
+/// log2(TILINGS): the division by T in the column formula.
+const TILING_SHIFT: u32 = TILINGS.trailing_zeros();
+const _: () = assert!(TILINGS.is_power_of_two());
 
 impl Coder {
     fn new(tiles: usize) -> Self {
-        let mut offset_x = [0.0; TILINGS];
-        let mut offset_v = [0.0; TILINGS];
-        for t in 0..TILINGS {
-            offset_x[t] = t as f64 / TILINGS as f64;
-            offset_v[t] = ((3 * t) % TILINGS) as f64 / TILINGS as f64;
-        }
-        Coder {
-            tiles,
-            offset_x,
-            offset_v,
-        }
+        Coder { tiles }
     }
 
     fn side(&self) -> usize {
@@ -114,16 +110,17 @@ impl Coder {
 
     #[inline(always)]
     fn tiles(&self, x: f64, v: f64) -> Tiles {
-        let g = self.tiles as f64;
-        let xs = (x - X_MIN) * (g / (X_MAX - X_MIN));
-        let vs = (v + V_MAX) * (g / (2.0 * V_MAX));
-        let side = self.side();
+        let scale = (self.tiles * TILINGS) as f64;
+        // Both in [0, tiles·T]; the clamp keeps the bounds themselves inside.
+        let xs = ((x - X_MIN) / (X_MAX - X_MIN) * scale).clamp(0.0, scale) as u32;
+        let vs = ((v + V_MAX) / (2.0 * V_MAX) * scale).clamp(0.0, scale) as u32;
+        let side = self.side() as u32;
+        let top = self.tiles as u32;
         let mut out = [0u32; TILINGS];
-        for (t, o) in out.iter_mut().enumerate() {
-            // Through i32: a signed conversion is one instruction, an unsigned one a branch.
-            let ix = ((xs + self.offset_x[t]) as i32 as usize).min(self.tiles);
-            let iv = ((vs + self.offset_v[t]) as i32 as usize).min(self.tiles);
-            *o = ((t * side + ix) * side + iv) as u32;
+        for (t, o) in (0u32..).zip(out.iter_mut()) {
+            let ix = ((xs + t) >> TILING_SHIFT).min(top);
+            let iv = ((vs + (3 * t) % TILINGS as u32) >> TILING_SHIFT).min(top);
+            *o = (t * side + ix) * side + iv;
         }
         out
     }
@@ -179,7 +176,7 @@ pub struct McAgent<'a> {
     episodes: u64,
     alpha: f32,
     /// The last TRACE_LEN (weight row offset, tiles, action), newest at `head`.
-    trace: [(u32, Tiles, u8); TRACE_LEN],
+    trace: [(u32, Tiles, u8); TRACE_RING],
     trace_len: usize,
     head: usize,
 }
@@ -204,7 +201,7 @@ impl<'a> McAgent<'a> {
             steps_in_episode: 0,
             episodes: 0,
             alpha: 0.0,
-            trace: [(0, [0; TILINGS], 0); TRACE_LEN],
+            trace: [(0, [0; TILINGS], 0); TRACE_RING],
             trace_len: 0,
             head: 0,
         };
@@ -225,17 +222,18 @@ impl<'a> McAgent<'a> {
     #[inline(always)]
     fn values(&self, layer: usize, t: &Tiles) -> [f32; 3] {
         let base = layer * self.coder.per_layer();
-        let mut q = [0f32; 3];
+        // Whole 4-lane rows (the pad lane is always 0), so each tiling is one vector add.
+        let mut q = [0f32; 4];
         debug_assert!(base + self.coder.per_layer() <= self.w.len());
         for &i in t {
             // SAFETY: tile indices are < per_layer by construction of `Coder::tiles` (clamped
             // to the grid), and layers ≤ k have their rows in `w`.
             let row = unsafe { self.w.get_unchecked(base + i as usize) };
-            q[0] += row[0];
-            q[1] += row[1];
-            q[2] += row[2];
+            for (acc, w) in q.iter_mut().zip(row) {
+                *acc += w;
+            }
         }
-        q
+        [q[0], q[1], q[2]]
     }
 
     /// Trains for `steps` more interactions.
@@ -261,56 +259,54 @@ impl<'a> McAgent<'a> {
     fn step<R: RngCore>(&mut self, rng: &mut R) {
         let decay = self.params.config.lambda as f32; // γ = 1
         let per_layer = self.coder.per_layer();
-        {
-            let bits = rng.next_u64();
-            let layer = self.progress.reached;
-            let t = self.here;
-            let q = self.values(layer, &t);
-            let a = choose3(q, bits, Draw::explores(bits, self.eps_threshold));
-            let (x2, v2) = step(self.x, self.v, a, self.params.noise, noise_uniform(bits));
-            let shaping = self.progress.step(self.subgoals, self.x, x2) as f32;
-            let done = x2 > X_GOAL;
-            let t2 = self.coder.tiles(x2, v2);
-            let future = if done {
-                0.0
-            } else {
-                let q2 = self.values(self.progress.reached, &t2);
-                q2[0].max(q2[1]).max(q2[2])
-            };
-            let reward = if done { 0.0 } else { -1.0 };
-            let delta = reward + shaping + future - q[a];
+        let bits = rng.next_u64();
+        let layer = self.progress.reached;
+        let t = self.here;
+        let q = self.values(layer, &t);
+        let a = choose3(q, bits, Draw::explores(bits, self.eps_threshold));
+        let (x2, v2) = step(self.x, self.v, a, self.params.noise, noise_uniform(bits));
+        let shaping = self.progress.step(self.subgoals, self.x, x2) as f32;
+        let done = x2 > X_GOAL;
+        let t2 = self.coder.tiles(x2, v2);
+        let future = if done {
+            0.0
+        } else {
+            let q2 = self.values(self.progress.reached, &t2);
+            q2[0].max(q2[1]).max(q2[2])
+        };
+        let reward = if done { 0.0 } else { -1.0 };
+        let delta = reward + shaping + future - q[a];
 
-            self.head = (self.head + 1) % TRACE_LEN;
-            self.trace[self.head] = ((layer * per_layer) as u32, t, a as u8);
-            self.trace_len = (self.trace_len + 1).min(TRACE_LEN);
-            let mut coef = self.alpha * delta;
-            for h in 0..self.trace_len {
-                let (base, ref ts, ta) = self.trace[(self.head + TRACE_LEN - h) % TRACE_LEN];
-                for &i in ts {
-                    // SAFETY: as in `values`; actions are < 3.
-                    unsafe {
-                        *self
-                            .w
-                            .get_unchecked_mut((base + i) as usize)
-                            .get_unchecked_mut(ta as usize) += coef;
-                    }
+        self.head = (self.head + 1) % TRACE_RING;
+        self.trace[self.head] = ((layer * per_layer) as u32, t, a as u8);
+        self.trace_len = (self.trace_len + 1).min(TRACE_LEN);
+        let mut coef = self.alpha * delta;
+        for h in 0..self.trace_len {
+            let (base, ref ts, ta) = self.trace[(self.head + TRACE_RING - h) % TRACE_RING];
+            for &i in ts {
+                // SAFETY: as in `values`; actions are < 3.
+                unsafe {
+                    *self
+                        .w
+                        .get_unchecked_mut((base + i) as usize)
+                        .get_unchecked_mut(ta as usize) += coef;
                 }
-                coef *= decay;
             }
+            coef *= decay;
+        }
 
-            self.steps_in_episode += 1;
-            if done || self.steps_in_episode == self.params.episode_cap {
-                self.episodes += 1;
-                self.alpha = self.step_size();
-                self.x = self.params.start_x;
-                self.v = 0.0;
-                self.here = self.coder.tiles(self.x, 0.0);
-                self.progress = McProgress::default();
-                self.steps_in_episode = 0;
-                self.trace_len = 0;
-            } else {
-                (self.x, self.v, self.here) = (x2, v2, t2);
-            }
+        self.steps_in_episode += 1;
+        if done || self.steps_in_episode == self.params.episode_cap {
+            self.episodes += 1;
+            self.alpha = self.step_size();
+            self.x = self.params.start_x;
+            self.v = 0.0;
+            self.here = self.coder.tiles(self.x, 0.0);
+            self.progress = McProgress::default();
+            self.steps_in_episode = 0;
+            self.trace_len = 0;
+        } else {
+            (self.x, self.v, self.here) = (x2, v2, t2);
         }
     }
 
