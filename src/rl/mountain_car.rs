@@ -222,18 +222,20 @@ impl<'a> McAgent<'a> {
     #[inline(always)]
     fn values(&self, layer: usize, t: &Tiles) -> [f32; 3] {
         let base = layer * self.coder.per_layer();
-        // Whole 4-lane rows (the pad lane is always 0), so each tiling is one vector add.
-        let mut q = [0f32; 4];
         debug_assert!(base + self.coder.per_layer() <= self.w.len());
-        for &i in t {
+        // Whole 4-lane rows (the pad lane is always 0), summed in four independent partial
+        // sums so the additions do not form one long chain of dependent latencies.
+        let mut part = [[0f32; 4]; 4];
+        for (k, &i) in t.iter().enumerate() {
             // SAFETY: tile indices are < per_layer by construction of `Coder::tiles` (clamped
             // to the grid), and layers ≤ k have their rows in `w`.
             let row = unsafe { self.w.get_unchecked(base + i as usize) };
-            for (acc, w) in q.iter_mut().zip(row) {
+            for (acc, w) in part[k % 4].iter_mut().zip(row) {
                 *acc += w;
             }
         }
-        [q[0], q[1], q[2]]
+        let q = |a: usize| (part[0][a] + part[1][a]) + (part[2][a] + part[3][a]);
+        [q(0), q(1), q(2)]
     }
 
     /// Trains for `steps` more interactions.
