@@ -430,3 +430,112 @@ mod learning_tests {
         }
     }
 }
+
+/// The compiled agent against a direct transcription of DESIGN §5 that works on the map
+/// itself (walls, door, key, goal, potentials and regions evaluated on the fly).
+#[cfg(test)]
+mod reference_tests {
+    use super::*;
+    use crate::rl::gridworld::{key_map, DOOR, GOAL, KEY, WALL};
+    use crate::rl::shaping::{grid_potential, grid_reached};
+    use rand::SeedableRng;
+    use rand_xoshiro::Xoshiro256PlusPlus;
+
+    #[test]
+    fn compiled_agent_matches_a_direct_transcription() {
+        let map = key_map(1);
+        let theta = [3.0, 1.0, 6.0, 4.0];
+        let (gamma, wind, cap, steps) = (0.999f32, 0.3, 60, 30_000);
+        let d = Dynamics::new(&map);
+        let s = GridShaping::new(&theta, d.n, |e| {
+            let (r, c, _) = d.position(e);
+            (r, c)
+        });
+        let params = GridParams {
+            gamma,
+            wind,
+            episode_cap: cap,
+            alpha0: ALPHA0,
+            n0: N0,
+        };
+        let mut agent = GridAgent::new(&d, &s, params);
+        agent.train(steps, &mut Xoshiro256PlusPlus::seed_from_u64(21));
+
+        // The reference.
+        let (rows, cols) = (map.rows, map.cols);
+        let n = 2 * rows * cols;
+        let index = |i: usize, key: bool, r: usize, c: usize| {
+            i * n + usize::from(key) * rows * cols + r * cols + c
+        };
+        let phi = |i: usize, r: usize, c: usize| -> f32 {
+            if i < 2 {
+                grid_potential([theta[2 * i], theta[2 * i + 1]], r, c) as f32
+            } else {
+                0.0
+            }
+        };
+        let moves = [(-1i32, 0i32), (1, 0), (0, -1), (0, 1)];
+        let mut q = vec![[0f32; 4]; 3 * n];
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(21);
+        let (eps, blow) = (Draw::epsilon_threshold(EPSILON), Draw::wind_threshold(wind));
+        let (mut r, mut c, mut key, mut i, mut t, mut episodes) = (0, 0, false, 0, 0, 0u64);
+        let mut alpha = boyan_alpha(ALPHA0, N0, 0) as f32;
+        for _ in 0..steps {
+            let bits = rng.next_u64();
+            let st = index(i, key, r, c);
+            let a = choose4(&q[st], bits, Draw::explores(bits, eps));
+            let m = if Draw::blows(bits, blow) {
+                Draw::wind_action(bits)
+            } else {
+                a
+            };
+            let (nr, nc) = (r as i32 + moves[m].0, c as i32 + moves[m].1);
+            let (mut r2, mut c2) = (r, c);
+            if nr >= 0 && nc >= 0 && (nr as usize) < rows && (nc as usize) < cols {
+                let cell = map.at(nr as usize, nc as usize);
+                if cell != WALL && !(cell == DOOR && !key) {
+                    (r2, c2) = (nr as usize, nc as usize);
+                }
+            }
+            let key2 = key || map.at(r2, c2) == KEY;
+            let done = map.at(r2, c2) == GOAL;
+            let shaped = gamma * phi(i, r2, c2) - phi(i, r, c);
+            let i2 = if i < 2 && grid_reached([theta[2 * i], theta[2 * i + 1]], r2, c2) {
+                i + 1
+            } else {
+                i
+            };
+            let next = q[index(i2, key2, r2, c2)];
+            let best = next.iter().fold(f32::NEG_INFINITY, |m, &v| m.max(v));
+            let future = if done { 0.0 } else { gamma * best };
+            let target = (if done { 1.0 } else { 0.0 } + shaped) + future;
+            q[st][a] += alpha * (target - q[st][a]);
+            t += 1;
+            if done || t == cap {
+                episodes += 1;
+                alpha = boyan_alpha(ALPHA0, N0, episodes) as f32;
+                (r, c, key, i, t) = (0, 0, false, 0, 0);
+            } else {
+                (r, c, key, i) = (r2, c2, key2, i2);
+            }
+        }
+        assert!(episodes > 100, "the run covers many episodes: {episodes}");
+        let with_key = (0..rows * cols).any(|cell| q[n / 2 + cell] != [0.0; 4]);
+        assert!(with_key, "the run picks the key up");
+        assert_eq!(agent.episodes(), episodes);
+        for (k, (got, want)) in agent.q().iter().zip(&q).enumerate() {
+            for l in 0..4 {
+                assert!(
+                    (got[l] - want[l]).abs() <= 1e-6,
+                    "state {k} action {l}: {} vs {}",
+                    got[l],
+                    want[l]
+                );
+            }
+        }
+        let layers_visited = (0..3)
+            .filter(|&l| q[l * n..(l + 1) * n].iter().any(|row| row != &[0.0; 4]))
+            .count();
+        assert_eq!(layers_visited, 3, "the run reaches both subgoals");
+    }
+}
