@@ -493,7 +493,7 @@ mod reference_tests {
             let (mut r2, mut c2) = (r, c);
             if nr >= 0 && nc >= 0 && (nr as usize) < rows && (nc as usize) < cols {
                 let cell = map.at(nr as usize, nc as usize);
-                if cell != WALL && !(cell == DOOR && !key) {
+                if cell != WALL && (cell != DOOR || key) {
                     (r2, c2) = (nr as usize, nc as usize);
                 }
             }
