@@ -7,4 +7,5 @@
 pub mod acquisition;
 pub mod cli;
 pub mod design;
+pub mod rl;
 pub mod space;
