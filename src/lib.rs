@@ -5,4 +5,5 @@
 //! commands of the `besd` binary.
 
 pub mod cli;
+pub mod engine;
 pub mod space;
