@@ -6,4 +6,5 @@
 
 pub mod cli;
 pub mod engine;
+pub mod optimize;
 pub mod space;
