@@ -6,5 +6,6 @@
 
 pub mod cli;
 pub mod engine;
+pub mod gp;
 pub mod optimize;
 pub mod space;

@@ -1,0 +1,6 @@
+//! The multi-fidelity Gaussian process of DESIGN §3: the kernel, the posterior and the MAP
+//! hyperparameters.
+
+pub mod hyper;
+pub mod kernel;
+pub mod posterior;
