@@ -1,1 +1,365 @@
+//! MAP hyperparameters (appendix A): the log marginal likelihood plus normal hyper-priors on
+//! each hyperparameter itself, maximised over u = (log σ², log ρ, log l00, l10, log l11, log λ)
+//! by multi-start L-BFGS-B with the analytic gradient.
+//!
+//! Priors (mean, standard deviation):
+//! - σ² ~ N(c, c/2), c = max(var(y) − λ̂, floor);
+//! - ρ_j ~ N(w_j, w_j/2), w_j the width of θ_j's interval;
+//! - l00 ~ N(1, 1), l10 ~ N(0, 1), l11 ~ N(1, 1): weak, centred on S ∝ I, i.e. a correlation
+//!   of about 0.7 between τ → 0 and τ_max;
+//! - λ ~ N(λ̂, 2λ̂), weak; λ̂ = the mean posted y_var (floored at var(y)/100), else var(y)/10.
+//!
+//! The MAP is of the hyperparameters themselves: the log-space coordinates only help the
+//! optimiser, so no Jacobian term enters.
 
+use nalgebra::{DMatrix, DVector};
+use rand::Rng;
+
+use super::kernel::{k_and_grad_u, n_params, Hyper, Params};
+use crate::optimize::{minimize, Settings};
+
+/// The data a fit sees: θ, τ, y and the posted variance v (0 when none) of each point.
+#[derive(Debug, Clone, Default)]
+pub struct FitData {
+    pub thetas: Vec<Vec<f64>>,
+    pub taus: Vec<f64>,
+    pub y: Vec<f64>,
+    pub v: Vec<f64>,
+}
+
+impl FitData {
+    pub fn len(&self) -> usize {
+        self.y.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.y.is_empty()
+    }
+
+    pub fn mean_y(&self) -> f64 {
+        self.y.iter().sum::<f64>() / self.y.len().max(1) as f64
+    }
+}
+
+/// A normal prior N(mean, sd²).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Normal {
+    pub mean: f64,
+    pub sd: f64,
+}
+
+impl Normal {
+    fn half(mean: f64) -> Normal {
+        Normal {
+            mean,
+            sd: mean / 2.0,
+        }
+    }
+
+    /// −log density up to a constant, and its derivative in the value.
+    fn nlp(&self, x: f64) -> (f64, f64) {
+        let z = (x - self.mean) / self.sd;
+        (0.5 * z * z, z / self.sd)
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Priors {
+    pub signal_variance: Normal,
+    pub length_scales: Vec<Normal>,
+    pub tau_cholesky: [Normal; 3],
+    pub noise_variance: Normal,
+    /// Box for u (lower, upper), wide around the prior centres.
+    pub lower: Vec<f64>,
+    pub upper: Vec<f64>,
+}
+
+impl Priors {
+    pub fn new(data: &FitData, widths: &[f64]) -> Priors {
+        let n = data.len().max(1) as f64;
+        let m = data.mean_y();
+        let var = data.y.iter().map(|y| (y - m).powi(2)).sum::<f64>() / n;
+        let floor = 1e-6 * (1.0 + m * m);
+        let var = var.max(floor);
+        let posted: Vec<f64> = data.v.iter().copied().filter(|v| *v > 0.0).collect();
+        let lambda_hat = if posted.is_empty() {
+            var / 10.0
+        } else {
+            (posted.iter().sum::<f64>() / posted.len() as f64).max(var / 100.0)
+        };
+        let c = (var - lambda_hat).max(var / 10.0).max(floor);
+        let length_scales: Vec<Normal> = widths.iter().map(|&w| Normal::half(w)).collect();
+        let mut lower = vec![(c * 1e-3).ln()];
+        let mut upper = vec![(c * 1e3).ln()];
+        for w in widths {
+            lower.push((w * 1e-2).ln());
+            upper.push((w * 1e2).ln());
+        }
+        lower.extend([(1e-3f64).ln(), -1e2, (1e-3f64).ln(), (var * 1e-8).ln()]);
+        upper.extend([(1e2f64).ln(), 1e2, (1e2f64).ln(), (var * 10.0).ln()]);
+        Priors {
+            signal_variance: Normal::half(c),
+            length_scales,
+            tau_cholesky: [
+                Normal { mean: 1.0, sd: 1.0 },
+                Normal { mean: 0.0, sd: 1.0 },
+                Normal { mean: 1.0, sd: 1.0 },
+            ],
+            noise_variance: Normal {
+                mean: lambda_hat,
+                sd: 2.0 * lambda_hat,
+            },
+            lower,
+            upper,
+        }
+    }
+
+    /// The hyperparameters at the prior centres (the model before the first fit).
+    pub fn centre(&self) -> Hyper {
+        Hyper {
+            signal_variance: self.signal_variance.mean,
+            length_scales: self.length_scales.iter().map(|p| p.mean).collect(),
+            tau_cholesky: [1.0, 0.0, 1.0],
+            noise_variance: self.noise_variance.mean,
+        }
+    }
+
+    /// −log prior at u, and its gradient in u.
+    fn nlp(&self, u: &[f64], h: &Hyper, grad: &mut [f64]) -> f64 {
+        let d = h.length_scales.len();
+        let mut total = 0.0;
+        let mut add = |i: usize, p: &Normal, x: f64, dxdu: f64| {
+            let (v, g) = p.nlp(x);
+            total += v;
+            grad[i] += g * dxdu;
+        };
+        add(
+            0,
+            &self.signal_variance,
+            h.signal_variance,
+            h.signal_variance,
+        );
+        for j in 0..d {
+            let l = h.length_scales[j];
+            add(1 + j, &self.length_scales[j], l, l);
+        }
+        let [l00, l10, l11] = h.tau_cholesky;
+        add(d + 1, &self.tau_cholesky[0], l00, l00);
+        add(d + 2, &self.tau_cholesky[1], l10, 1.0);
+        add(d + 3, &self.tau_cholesky[2], l11, l11);
+        add(
+            d + 4,
+            &self.noise_variance,
+            h.noise_variance,
+            h.noise_variance,
+        );
+        let _ = u;
+        total
+    }
+}
+
+/// The negative log posterior −log p(y | h) − log p(h) (constants dropped) and its gradient
+/// in u. `jitter` floors the total noise λ + v_i, as in the posterior.
+pub fn neg_log_posterior(
+    u: &[f64],
+    data: &FitData,
+    priors: &Priors,
+    prior_mean: f64,
+    tau_max: f64,
+    jitter: f64,
+) -> (f64, Vec<f64>) {
+    let n = data.len();
+    let d = data.thetas.first().map_or(0, |t| t.len());
+    let h = Params::from_u(u);
+    let np = n_params(d);
+    let mut g = vec![0.0; d + 4];
+    let mut k = DMatrix::zeros(n, n);
+    for i in 0..n {
+        for j in 0..=i {
+            let v = k_and_grad_u(
+                &h,
+                &data.thetas[i],
+                data.taus[i],
+                &data.thetas[j],
+                data.taus[j],
+                tau_max,
+                &mut g,
+            );
+            k[(i, j)] = v;
+            k[(j, i)] = v;
+        }
+    }
+    let floored: Vec<bool> = (0..n)
+        .map(|i| h.noise_variance + data.v[i] < jitter)
+        .collect();
+    for i in 0..n {
+        k[(i, i)] += (h.noise_variance + data.v[i]).max(jitter);
+    }
+    let Some(chol) = k.cholesky() else {
+        return (f64::NAN, vec![f64::NAN; np]);
+    };
+    let r = DVector::from_iterator(n, data.y.iter().map(|y| y - prior_mean));
+    let alpha = chol.solve(&r);
+    let log_det: f64 = chol
+        .l_dirty()
+        .diagonal()
+        .iter()
+        .map(|l| l.ln())
+        .sum::<f64>()
+        * 2.0;
+    let nlml = 0.5 * r.dot(&alpha) + 0.5 * log_det;
+    // The trace term of the gradient needs K⁻¹ itself; it comes from the Cholesky factor.
+    let kinv = chol.inverse();
+    let mut grad = vec![0.0; np];
+    for i in 0..n {
+        for j in 0..=i {
+            let w = (alpha[i] * alpha[j] - kinv[(i, j)]) * if i == j { 0.5 } else { 1.0 };
+            k_and_grad_u(
+                &h,
+                &data.thetas[i],
+                data.taus[i],
+                &data.thetas[j],
+                data.taus[j],
+                tau_max,
+                &mut g,
+            );
+            for p in 0..d + 4 {
+                grad[p] -= w * g[p];
+            }
+        }
+        if !floored[i] {
+            grad[d + 4] -= 0.5 * (alpha[i] * alpha[i] - kinv[(i, i)]) * h.noise_variance;
+        }
+    }
+    let prior = priors.nlp(u, &h, &mut grad);
+    (nlml + prior, grad)
+}
+
+/// The MAP hyperparameters from `starts` random starts besides the prior centre.
+pub fn fit(
+    data: &FitData,
+    widths: &[f64],
+    tau_max: f64,
+    jitter: f64,
+    random_starts: usize,
+    rng: &mut impl Rng,
+) -> Hyper {
+    let priors = Priors::new(data, widths);
+    let centre = Params::to_u(&priors.centre());
+    let mut starts = vec![centre.clone()];
+    for _ in 0..random_starts {
+        starts.push(
+            centre
+                .iter()
+                .zip(priors.lower.iter().zip(&priors.upper))
+                .map(|(c, (l, h))| (c + rng.random_range(-1.5..1.5)).clamp(*l, *h))
+                .collect(),
+        );
+    }
+    let m = data.mean_y();
+    let best = minimize(
+        |u| neg_log_posterior(u, data, &priors, m, tau_max, jitter),
+        &starts,
+        &priors.lower,
+        &priors.upper,
+        Settings {
+            max_iterations: 60,
+            factr: 1e9,
+            pgtol: 1e-6,
+        },
+    );
+    best.map_or_else(|| priors.centre(), |b| Params::from_u(&b.x))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gp::kernel::Kernel;
+    use rand::SeedableRng;
+    use rand_xoshiro::Xoshiro256PlusPlus;
+
+    fn random_data(n: usize, d: usize, seed: u64) -> FitData {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+        FitData {
+            thetas: (0..n)
+                .map(|_| (0..d).map(|_| rng.random()).collect())
+                .collect(),
+            taus: (0..n)
+                .map(|_| [3.0, 6.0, 10.0][rng.random_range(0..3)])
+                .collect(),
+            y: (0..n).map(|_| rng.random::<f64>()).collect(),
+            v: (0..n)
+                .map(|i| if i % 3 == 0 { 0.01 } else { 0.0 })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn gradient_matches_finite_differences() {
+        let data = random_data(30, 2, 1);
+        let priors = Priors::new(&data, &[1.0, 1.0]);
+        let u = vec![-1.0, -0.8, -0.3, 0.2, -0.5, -0.1, -3.0];
+        let (_, g) = neg_log_posterior(&u, &data, &priors, 0.4, 10.0, 1e-9);
+        for i in 0..u.len() {
+            let e = 1e-5;
+            let mut up = u.clone();
+            up[i] += e;
+            let mut dn = u.clone();
+            dn[i] -= e;
+            let fd = (neg_log_posterior(&up, &data, &priors, 0.4, 10.0, 1e-9).0
+                - neg_log_posterior(&dn, &data, &priors, 0.4, 10.0, 1e-9).0)
+                / (2.0 * e);
+            assert!(
+                (g[i] - fd).abs() < 1e-5 * (1.0 + fd.abs()),
+                "u[{i}]: {} vs {fd}",
+                g[i]
+            );
+        }
+    }
+
+    /// Draws f from a GP with known hyperparameters at random points and checks that the MAP
+    /// fit recovers the length scales within 40 % (a stated tolerance for n = 150, d = 2).
+    #[test]
+    fn map_recovers_known_length_scales() {
+        let truth = Hyper {
+            signal_variance: 1.0,
+            length_scales: vec![0.15, 0.6],
+            tau_cholesky: [0.3, 0.7, 0.2],
+            noise_variance: 0.01,
+        };
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(11);
+        let n = 150;
+        let mut data = FitData {
+            thetas: (0..n).map(|_| vec![rng.random(), rng.random()]).collect(),
+            taus: (0..n)
+                .map(|_| [3.0, 6.0, 10.0][rng.random_range(0..3)])
+                .collect(),
+            y: vec![],
+            v: vec![0.0; n],
+        };
+        let k = Kernel::new(&truth, 10.0);
+        let gram = DMatrix::from_fn(n, n, |i, j| {
+            k.k(&data.thetas[i], data.taus[i], &data.thetas[j], data.taus[j])
+                + if i == j { 1e-9 } else { 0.0 }
+        });
+        let l = gram.cholesky().unwrap().unpack();
+        let z = DVector::from_fn(n, |_, _| {
+            // Box–Muller.
+            let (a, b): (f64, f64) = (rng.random(), rng.random());
+            (-2.0 * (1.0 - a).ln()).sqrt() * (std::f64::consts::TAU * b).cos()
+        });
+        let f = l * z;
+        data.y = (0..n)
+            .map(|i| {
+                let (a, b): (f64, f64) = (rng.random(), rng.random());
+                let e = (-2.0 * (1.0 - a).ln()).sqrt() * (std::f64::consts::TAU * b).cos();
+                f[i] + 0.1 * e
+            })
+            .collect();
+        let h = fit(&data, &[1.0, 1.0], 10.0, 1e-9, 3, &mut rng);
+        for (got, want) in h.length_scales.iter().zip(&truth.length_scales) {
+            assert!((got / want - 1.0).abs() < 0.4, "{:?}", h);
+        }
+        assert!((h.noise_variance / 0.01).ln().abs() < 1.0, "{h:?}");
+    }
+}
