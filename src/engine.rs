@@ -8,7 +8,10 @@ use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
-use crate::space::{SpecError, StudySpec};
+use crate::gp::hyper::{self, FitData, Priors};
+use crate::gp::kernel::{normalised_s, Hyper, Kernel};
+use crate::gp::posterior::Posterior;
+use crate::space::{SpecError, Strategy, StudySpec};
 
 /// One row of the history Hⁿ, in the user's units.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -94,11 +97,24 @@ pub struct ModelSnapshot {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Fit {
     pub n: usize,
+    /// m: the mean of the y the fit saw.
+    pub prior_mean: f64,
     pub signal_variance: f64,
     pub length_scales: Vec<f64>,
     /// L = [[l00, 0], [l10, l11]] before normalisation at τ_max.
     pub tau_cholesky: [f64; 3],
     pub noise_variance: f64,
+}
+
+impl Fit {
+    pub fn hyper(&self) -> Hyper {
+        Hyper {
+            signal_variance: self.signal_variance,
+            length_scales: self.length_scales.clone(),
+            tau_cholesky: self.tau_cholesky,
+            noise_variance: self.noise_variance,
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -125,6 +141,20 @@ pub struct Engine {
     /// Fits made since the last `take_new_fits`.
     new_fits: Vec<Fit>,
     cap: usize,
+    model: Option<Model>,
+}
+
+/// The posterior in force and what it was built from.
+#[derive(Debug, Clone)]
+struct Model {
+    /// The fit's n (0: prior centres, rebuilt at every n below the first threshold).
+    fit_n: usize,
+    hyper: Hyper,
+    post: Posterior,
+    /// How many modelled observations the posterior holds.
+    included: usize,
+    /// v̄(τ) per budget: mean posted y_var there, 0 if none.
+    vbar: Vec<f64>,
 }
 
 impl Engine {
@@ -135,6 +165,7 @@ impl Engine {
             fits: BTreeMap::new(),
             new_fits: Vec::new(),
             cap: DEFAULT_CAP,
+            model: None,
         }
     }
 
@@ -173,6 +204,7 @@ impl Engine {
     /// Replayed on restart, after the observations.
     pub fn restore_fit(&mut self, fit: Fit) {
         self.fits.insert(fit.n, fit);
+        self.model = None;
     }
 
     /// Fits made since the last call: the caller persists them.
@@ -247,25 +279,181 @@ impl Engine {
     /// Posterior mean and variance of f (no noise, no fantasies).
     pub fn predict(
         &mut self,
-        _points: &[(Vec<f64>, u64)],
+        points: &[(Vec<f64>, u64)],
     ) -> Result<(Vec<f64>, Vec<f64>), EngineError> {
-        self.ready()?;
-        unimplemented!()
+        self.check_points(points)?;
+        let model = self.model_now()?;
+        Ok(points
+            .iter()
+            .map(|(theta, tau)| model.post.mean_var(theta, *tau as f64))
+            .unzip())
     }
 
     /// GiS and GiS per cost of each point; with a discretization, exactly that Θ′.
     pub fn acquisition(
         &mut self,
-        _points: &[(Vec<f64>, u64)],
-        _discretization: Option<&[Vec<f64>]>,
+        points: &[(Vec<f64>, u64)],
+        discretization: Option<&[Vec<f64>]>,
     ) -> Result<(Vec<f64>, Vec<f64>), EngineError> {
-        self.ready()?;
+        self.check_points(points)?;
+        if let Some(ds) = discretization {
+            for t in ds {
+                self.spec.space.check_theta(t)?;
+            }
+        }
+        self.model_now()?;
         unimplemented!()
     }
 
     pub fn model(&mut self) -> Result<ModelSnapshot, EngineError> {
-        self.ready()?;
-        unimplemented!()
+        let tau_max = self.spec.space.tau_max() as f64;
+        let m = self.model_now()?;
+        Ok(ModelSnapshot {
+            prior_mean: m.post.prior_mean(),
+            signal_variance: m.hyper.signal_variance,
+            length_scales: m.hyper.length_scales.clone(),
+            tau_covariance: normalised_s(m.hyper.tau_cholesky),
+            tau_scale: tau_max,
+            noise_variance: m.hyper.noise_variance,
+            jitter: m.post.jitter(),
+            n: m.post.n(),
+        })
+    }
+
+    fn check_points(&self, points: &[(Vec<f64>, u64)]) -> Result<(), EngineError> {
+        for (theta, tau) in points {
+            self.spec.space.check_theta(theta)?;
+            self.spec.space.budget_index(*tau)?;
+        }
+        Ok(())
+    }
+
+    /// The GP on θ alone at τ_max (ei, lcb) models only the observations made there.
+    fn single_fidelity(&self) -> bool {
+        matches!(self.spec.strategy, Strategy::Ei | Strategy::Lcb)
+    }
+
+    /// Indices of the modelled observations: the first `cap` (at τ_max only for ei / lcb).
+    fn modelled(&self) -> Vec<usize> {
+        let tau_max = self.spec.space.tau_max();
+        let single = self.single_fidelity();
+        (0..self.obs.len())
+            .filter(|&i| !single || self.obs[i].tau == tau_max)
+            .take(self.cap)
+            .collect()
+    }
+
+    fn fit_data(&self, idx: &[usize]) -> FitData {
+        let mut d = FitData::default();
+        for &i in idx {
+            let o = &self.obs[i];
+            d.thetas.push(o.theta.clone());
+            d.taus.push(o.tau as f64);
+            d.y.push(o.y);
+            d.v.push(o.y_var.unwrap_or(0.0));
+        }
+        d
+    }
+
+    /// Brings the model up to date with the observations: a fit at a new threshold of n, or
+    /// O(n²) appends between thresholds.
+    fn model_now(&mut self) -> Result<&Model, EngineError> {
+        let idx = self.modelled();
+        if idx.is_empty() {
+            return Err(EngineError::NotReady);
+        }
+        let count = idx.len();
+        let t = last_threshold(count);
+        let tau_max = self.spec.space.tau_max() as f64;
+        let vbar = self.vbar(&idx);
+        let reusable =
+            matches!(&self.model, Some(m) if t > 0 && m.fit_n == t && m.included <= count);
+        if !reusable {
+            let (hyper, prior_mean) = if t == 0 {
+                let data = self.fit_data(&idx);
+                (Priors::new(&data, &self.widths()).centre(), data.mean_y())
+            } else {
+                let fit = self.fit_at(t, &idx[..t]);
+                (fit.hyper(), fit.prior_mean)
+            };
+            let kernel = Kernel::new(&hyper, tau_max);
+            let jitter = BASE_JITTER * hyper.signal_variance;
+            self.model = Some(Model {
+                fit_n: t,
+                post: Posterior::prior(kernel, prior_mean, jitter),
+                hyper,
+                included: 0,
+                vbar: vec![],
+            });
+        }
+        let obs = &self.obs;
+        let model = self.model.as_mut().expect("just built");
+        let lambda = model.hyper.noise_variance;
+        model.post.extend(idx[model.included..].iter().map(|&i| {
+            let o = &obs[i];
+            (
+                o.theta.clone(),
+                o.tau as f64,
+                o.y,
+                lambda + o.y_var.unwrap_or(0.0),
+            )
+        }));
+        model.included = count;
+        model.vbar = vbar;
+        Ok(model)
+    }
+
+    /// The fit made at threshold t (restored, or made now and queued for persistence).
+    fn fit_at(&mut self, t: usize, idx: &[usize]) -> Fit {
+        if let Some(f) = self.fits.get(&t) {
+            return f.clone();
+        }
+        let sub: Vec<usize> = if idx.len() > FIT_CAP {
+            (0..FIT_CAP).map(|k| idx[k * idx.len() / FIT_CAP]).collect()
+        } else {
+            idx.to_vec()
+        };
+        let data = self.fit_data(&sub);
+        let mut rng = seeded(&[self.spec.seed, t as u64, PURPOSE_FIT]);
+        let widths = self.widths();
+        let tau_max = self.spec.space.tau_max() as f64;
+        let jitter = BASE_JITTER * Priors::new(&data, &widths).signal_variance.mean;
+        let h = hyper::fit(&data, &widths, tau_max, jitter, FIT_RANDOM_STARTS, &mut rng);
+        let fit = Fit {
+            n: t,
+            prior_mean: self.fit_data(idx).mean_y(),
+            signal_variance: h.signal_variance,
+            length_scales: h.length_scales,
+            tau_cholesky: h.tau_cholesky,
+            noise_variance: h.noise_variance,
+        };
+        self.fits.insert(t, fit.clone());
+        self.new_fits.push(fit.clone());
+        fit
+    }
+
+    fn widths(&self) -> Vec<f64> {
+        self.spec.space.params().iter().map(|p| p.width()).collect()
+    }
+
+    fn vbar(&self, idx: &[usize]) -> Vec<f64> {
+        let budgets = self.spec.space.budgets();
+        let mut sum = vec![0.0; budgets.len()];
+        let mut cnt = vec![0usize; budgets.len()];
+        for &i in idx {
+            if let Some(v) = self.obs[i].y_var {
+                let b = budgets
+                    .iter()
+                    .position(|&t| t == self.obs[i].tau)
+                    .unwrap_or(0);
+                sum[b] += v;
+                cnt[b] += 1;
+            }
+        }
+        sum.iter()
+            .zip(&cnt)
+            .map(|(s, &c)| if c > 0 { s / c as f64 } else { 0.0 })
+            .collect()
     }
 
     fn ready(&self) -> Result<(), EngineError> {
@@ -278,6 +466,30 @@ impl Engine {
 }
 
 const INIT_TAG: &str = "init:";
+
+/// The floor on total noise, relative to σ² (grown tenfold when a factorisation needs it).
+const BASE_JITTER: f64 = 1e-8;
+/// Fits see at most this many observations (evenly spaced among those modelled): the
+/// marginal likelihood costs O(n³) per evaluation, and a few hundred points pin down d + 5
+/// hyperparameters well.
+pub const FIT_CAP: usize = 300;
+const FIT_RANDOM_STARTS: usize = 3;
+const PURPOSE_FIT: u64 = 0xF17;
+
+/// The largest refit threshold ≤ n (0 if none): 5, 10, 15, 20, then every 10 % growth.
+pub fn last_threshold(n: usize) -> usize {
+    let mut t = 0;
+    let mut next = 5;
+    while next <= n {
+        t = next;
+        next = if next < 20 {
+            next + 5
+        } else {
+            next + next.div_ceil(10)
+        };
+    }
+    t
+}
 
 fn parse_init_tag(tag: &str) -> Option<usize> {
     tag.strip_prefix(INIT_TAG)?.parse().ok()

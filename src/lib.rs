@@ -4,6 +4,7 @@
 //! nothing of HTTP or SQL; `store` and `server` are a thin shell around it, and `cli` wires the
 //! commands of the `besd` binary.
 
+pub mod acquisition;
 pub mod cli;
 pub mod engine;
 pub mod gp;

@@ -122,6 +122,52 @@ where
     best.map(|b| Minimum { evaluations, ..b })
 }
 
+/// Maximises `value_grad` over the box: scores every candidate with the cheaper `value`, then
+/// refines the best `starts` of them by L-BFGS-B. Returns the best point and its value.
+pub fn maximize_screened<V, G>(
+    value: V,
+    value_grad: G,
+    candidates: &[Vec<f64>],
+    starts: usize,
+    lo: &[f64],
+    hi: &[f64],
+    settings: Settings,
+) -> Option<(Vec<f64>, f64)>
+where
+    V: Fn(&[f64]) -> f64,
+    G: FnMut(&[f64]) -> (f64, Vec<f64>),
+{
+    let mut scored: Vec<(f64, usize)> = candidates
+        .iter()
+        .enumerate()
+        .map(|(i, c)| (value(c), i))
+        .filter(|(v, _)| v.is_finite())
+        .collect();
+    // Best first; ties keep candidate order, so the answer is deterministic.
+    scored.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    let (screen_best, i_best) = *scored.first()?;
+    let chosen: Vec<Vec<f64>> = scored
+        .iter()
+        .take(starts)
+        .map(|&(_, i)| candidates[i].clone())
+        .collect();
+    let mut neg = value_grad;
+    let refined = minimize(
+        |x| {
+            let (v, g) = neg(x);
+            (-v, g.into_iter().map(|g| -g).collect())
+        },
+        &chosen,
+        lo,
+        hi,
+        settings,
+    );
+    match refined {
+        Some(m) if -m.value > screen_best => Some((m.x, -m.value)),
+        _ => Some((candidates[i_best].clone(), screen_best)),
+    }
+}
+
 struct Cache {
     x: Vec<f64>,
     value: f64,

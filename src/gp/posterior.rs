@@ -226,6 +226,22 @@ impl Posterior {
         self.kernel.k(a.0, a.1, b.0, b.1) - dot(&ka, &kb)
     }
 
+    /// Mean and its gradient in θ (budget fixed).
+    pub fn mean_grad(&self, theta: &[f64], tau: f64) -> (f64, Vec<f64>) {
+        let mut mean = self.prior_mean;
+        let mut grad = vec![0.0; self.d];
+        let mut g = vec![0.0; self.d];
+        for i in 0..self.n() {
+            let (xi, ti) = (self.theta(i), self.taus[i]);
+            mean += self.alpha[i] * self.kernel.k(theta, tau, xi, ti);
+            self.kernel.grad_a(theta, tau, xi, ti, &mut g);
+            for (gr, gj) in grad.iter_mut().zip(&g) {
+                *gr += self.alpha[i] * gj;
+            }
+        }
+        (mean, grad)
+    }
+
     /// Mean, variance and their gradients in θ (budget fixed).
     pub fn mean_var_grad(&self, theta: &[f64], tau: f64) -> (f64, f64, Vec<f64>, Vec<f64>) {
         let n = self.n();
@@ -406,7 +422,7 @@ mod tests {
         }
         assert!(p.jitter() > 0.0);
         let (mean, var) = p.mean_var(&[0.5, 0.5], 10.0);
-        assert!((mean - 1.0).abs() < 1e-3 && var >= 0.0 && var < 1e-3);
+        assert!((mean - 1.0).abs() < 1e-3 && (0.0..1e-3).contains(&var));
     }
 
     #[test]
@@ -425,6 +441,7 @@ mod tests {
             let (ma, va) = p.mean_var(&a, 5.0);
             let (mb, vb) = p.mean_var(&b, 5.0);
             assert!((dm[j] - (ma - mb) / (2.0 * e)).abs() < 1e-6);
+            assert!((p.mean_grad(&th, 5.0).1[j] - dm[j]).abs() < 1e-12);
             assert!((dv[j] - (va - vb) / (2.0 * e)).abs() < 1e-6);
         }
     }

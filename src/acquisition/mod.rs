@@ -1,0 +1,5 @@
+//! Acquisition functions and the recommendation.
+
+pub mod ei;
+pub mod lcb;
+pub mod recommend;
