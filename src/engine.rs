@@ -4,13 +4,22 @@
 
 use std::collections::BTreeMap;
 
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::acquisition::besd::{Besd, Budget};
+use crate::acquisition::hyperband::{HbTrial, Hyperband};
+use crate::acquisition::kg::Kg;
+use crate::acquisition::random::RandomSearch;
+use crate::acquisition::recommend::{best_mean, uniform_points, Effort as RecommendEffort};
+use crate::acquisition::{ei, lcb};
+use crate::design::SpaceFilling;
 use crate::gp::hyper::{self, FitData, Priors};
 use crate::gp::kernel::{normalised_s, Hyper, Kernel};
 use crate::gp::posterior::Posterior;
+use crate::optimize::{maximize_screened, minimize, Settings as OptSettings};
 use crate::space::{SpecError, Strategy, StudySpec};
 
 /// One row of the history Hⁿ, in the user's units.
@@ -128,8 +137,35 @@ pub enum EngineError {
     BadValue(&'static str, f64),
 }
 
+/// How hard the engine searches; the defaults are chosen by measurement (BENCHMARKS.md).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Settings {
+    /// Observations modelled at most (the first ones); the rest are stored, not modelled.
+    pub cap: usize,
+    /// L: the space-filling points of Θ′, kept as the best by posterior mean out of 2L.
+    pub theta_prime: usize,
+    /// Random θs scored before refinement (for every budget).
+    pub screen: usize,
+    /// The best screened points refined by L-BFGS-B.
+    pub starts: usize,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            cap: DEFAULT_CAP,
+            theta_prime: DEFAULT_THETA_PRIME,
+            screen: 500,
+            starts: 4,
+        }
+    }
+}
+
+/// The default L of Θ′ (see BENCHMARKS.md for the measurement behind it).
+pub const DEFAULT_THETA_PRIME: usize = 500;
+
 /// Observations the model holds at most (the first ones, in order); the rest are kept by the
-/// store but not modelled. A setting of the engine, see [`Engine::with_cap`].
+/// store but not modelled. A setting of the engine, see [`Settings`].
 pub const DEFAULT_CAP: usize = 5000;
 
 #[derive(Debug, Clone)]
@@ -140,8 +176,10 @@ pub struct Engine {
     fits: BTreeMap<usize, Fit>,
     /// Fits made since the last `take_new_fits`.
     new_fits: Vec<Fit>,
-    cap: usize,
+    settings: Settings,
     model: Option<Model>,
+    /// The best gain per cost at (n): the value of one more experiment.
+    gain: Option<(usize, f64)>,
 }
 
 /// The posterior in force and what it was built from.
@@ -164,14 +202,21 @@ impl Engine {
             obs: Vec::new(),
             fits: BTreeMap::new(),
             new_fits: Vec::new(),
-            cap: DEFAULT_CAP,
+            settings: Settings::default(),
             model: None,
+            gain: None,
         }
     }
 
-    /// Caps the number of modelled observations (at least 1).
-    pub fn with_cap(mut self, cap: usize) -> Engine {
-        self.cap = cap.max(1);
+    /// Replaces the search settings (cap, L, screening, starts; each at least 1).
+    pub fn with_settings(mut self, settings: Settings) -> Engine {
+        self.settings = Settings {
+            cap: settings.cap.max(1),
+            theta_prime: settings.theta_prime.max(1),
+            screen: settings.screen.max(1),
+            starts: settings.starts.max(1),
+        };
+        self.model = None;
         self
     }
 
@@ -222,19 +267,206 @@ impl Engine {
             self.spec.space.budget_index(t.tau)?;
         }
         let mut out = Vec::with_capacity(count);
+        // Hyperband's first rungs are space-filling designs already.
+        if self.spec.strategy == Strategy::Hyperband {
+            return Ok(self.suggest_hyperband(count, trials));
+        }
         if self.in_initial_phase(trials) {
-            let next = trials
-                .iter()
-                .filter_map(|t| t.tag.as_deref().and_then(parse_init_tag))
-                .map(|k| k + 1)
-                .max()
-                .unwrap_or(0);
+            let next = next_init_index(trials);
             for k in next..next + count {
                 out.push(self.initial_trial(k, Phase::Initial));
             }
             return Ok(out);
         }
-        unimplemented!()
+        match self.spec.strategy {
+            Strategy::Random => Ok(self.suggest_random(count, trials)),
+            _ => self.suggest_model(count, trials),
+        }
+    }
+
+    /// Model-based suggestions, one at a time, each entering the model as a fantasy (with the
+    /// pending trials) before the next is chosen.
+    fn suggest_model(
+        &mut self,
+        count: usize,
+        trials: &[Trial],
+    ) -> Result<Vec<Suggestion>, EngineError> {
+        let single = self.single_fidelity();
+        let model = match self.model_now() {
+            Ok(m) => m.clone(),
+            // ei / lcb before any observation at τ_max: keep filling space.
+            Err(EngineError::NotReady) => {
+                let next = next_init_index(trials);
+                return Ok((next..next + count)
+                    .map(|k| self.initial_trial(k, Phase::Model))
+                    .collect());
+            }
+            Err(e) => return Err(e),
+        };
+        let tau_max = self.spec.space.tau_max();
+        let mut post = model.post.clone();
+        for t in trials.iter().filter(|t| t.state == TrialState::Pending) {
+            if single && t.tau != tau_max {
+                continue;
+            }
+            self.add_fantasy(&mut post, &model, &t.theta, t.tau);
+        }
+        let mut rng = seeded(&[
+            self.spec.seed,
+            self.obs.len() as u64,
+            trials.len() as u64,
+            PURPOSE_SUGGEST,
+        ]);
+        let mut out = Vec::with_capacity(count);
+        for _ in 0..count {
+            let (theta, tau, value) = match self.spec.strategy {
+                Strategy::Ei => self.best_ei(&post, &mut rng),
+                Strategy::Lcb => self.best_lcb(&post, &mut rng),
+                _ => self.best_besd(&post, &model, &mut rng),
+            };
+            self.add_fantasy(&mut post, &model, &theta, tau);
+            out.push(Suggestion {
+                theta,
+                tau,
+                phase: Phase::Model,
+                acquisition: Some(value),
+                tag: None,
+            });
+        }
+        Ok(out)
+    }
+
+    /// Hyperband's schedule, a pure function of the tagged trials and their scores.
+    fn suggest_hyperband(&self, count: usize, trials: &[Trial]) -> Vec<Suggestion> {
+        let sp = &self.spec.space;
+        let sign = self.spec.goal.sign();
+        let scores: Vec<Option<f64>> = trials
+            .iter()
+            .map(|t| {
+                let tag = t.tag.as_deref()?;
+                self.obs
+                    .iter()
+                    .find(|o| o.tag.as_deref() == Some(tag) && o.tau == t.tau)
+                    .map(|o| sign * o.y)
+            })
+            .collect();
+        let hb_trials: Vec<HbTrial> = trials
+            .iter()
+            .zip(&scores)
+            .filter_map(|(t, &score)| {
+                Some(HbTrial {
+                    tag: t.tag.as_deref()?,
+                    theta: &t.theta,
+                    score,
+                    finished: t.state != TrialState::Pending,
+                })
+            })
+            .collect();
+        let hb = Hyperband::new(&sp.lows(), &sp.highs(), sp.budgets().len(), self.spec.seed);
+        hb.next(&hb_trials, count)
+            .into_iter()
+            .map(|s| Suggestion {
+                theta: s.theta,
+                tau: sp.budgets()[s.budget_index],
+                phase: Phase::Model,
+                acquisition: None,
+                tag: Some(s.tag),
+            })
+            .collect()
+    }
+
+    /// Random search: the next points of its own space-filling sequence, at τ_max.
+    fn suggest_random(&self, count: usize, trials: &[Trial]) -> Vec<Suggestion> {
+        let sp = &self.spec.space;
+        let rs = RandomSearch::new(
+            &sp.lows(),
+            &sp.highs(),
+            self.spec.initial_design,
+            self.spec.seed,
+        );
+        rs.next(trials.iter().filter_map(|t| t.tag.as_deref()), count)
+            .into_iter()
+            .map(|(theta, tag)| Suggestion {
+                theta,
+                tau: sp.tau_max(),
+                phase: Phase::Model,
+                acquisition: None,
+                tag: Some(tag),
+            })
+            .collect()
+    }
+
+    /// Kriging believer: y = the current posterior mean, with the trial's noise λ + v̄(τ).
+    fn add_fantasy(&self, post: &mut Posterior, model: &Model, theta: &[f64], tau: u64) {
+        let y = post.mean(theta, tau as f64);
+        post.append(theta, tau as f64, y, self.trial_noise(model, tau));
+    }
+
+    /// λ + v̄(τ): the noise of an experiment not yet run.
+    fn trial_noise(&self, model: &Model, tau: u64) -> f64 {
+        let b = self.spec.space.budget_index(tau).unwrap_or(0);
+        model.hyper.noise_variance + model.vbar.get(b).copied().unwrap_or(0.0)
+    }
+
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        (self.spec.space.lows(), self.spec.space.highs())
+    }
+
+    /// Distinct θs of the observations the model holds (first-seen order).
+    fn observed_thetas(&self, post: &Posterior, upto: usize) -> Vec<Vec<f64>> {
+        let mut seen = std::collections::HashSet::new();
+        let mut out = Vec::new();
+        for i in 0..upto.min(post.n()) {
+            let t = post.theta(i);
+            let key: Vec<u64> = t.iter().map(|v| v.to_bits()).collect();
+            if seen.insert(key) {
+                out.push(t.to_vec());
+            }
+        }
+        out
+    }
+
+    fn best_ei(&self, post: &Posterior, rng: &mut Xoshiro256PlusPlus) -> (Vec<f64>, u64, f64) {
+        let tau_max = self.spec.space.tau_max();
+        let tm = tau_max as f64;
+        let sign = self.spec.goal.sign();
+        let observed = self.observed_thetas(post, post.n());
+        let best = ei::incumbent(post, tm, sign, &observed);
+        let (lo, hi) = self.bounds();
+        let mut cands = uniform_points(&lo, &hi, self.settings.screen, rng);
+        cands.extend(observed);
+        let (theta, v) = maximize_screened(
+            |x| ei::ei(post, x, tm, sign, best),
+            |x| ei::ei_grad(post, x, tm, sign, best),
+            &cands,
+            self.settings.starts,
+            &lo,
+            &hi,
+            OptSettings::default(),
+        )
+        .expect("candidates are never empty");
+        (theta, tau_max, v)
+    }
+
+    fn best_lcb(&self, post: &Posterior, rng: &mut Xoshiro256PlusPlus) -> (Vec<f64>, u64, f64) {
+        let tau_max = self.spec.space.tau_max();
+        let tm = tau_max as f64;
+        let sign = self.spec.goal.sign();
+        let (lo, hi) = self.bounds();
+        let mut cands = uniform_points(&lo, &hi, self.settings.screen, rng);
+        cands.extend(self.observed_thetas(post, post.n()));
+        let (theta, v) = maximize_screened(
+            |x| lcb::lcb(post, x, tm, sign),
+            |x| lcb::lcb_grad(post, x, tm, sign),
+            &cands,
+            self.settings.starts,
+            &lo,
+            &hi,
+            OptSettings::default(),
+        )
+        .expect("candidates are never empty");
+        // Reported in the user's frame: μ − κσ (minimise) or μ + κσ (maximise).
+        (theta, tau_max, sign * v)
     }
 
     /// The initial design lasts until enough trials have results (imports count).
@@ -273,7 +505,221 @@ impl Engine {
 
     pub fn recommend(&mut self) -> Result<Recommendation, EngineError> {
         self.ready()?;
-        unimplemented!()
+        let tau_max = self.spec.space.tau_max();
+        let best_observed = self.best_observed();
+        match self.spec.strategy {
+            Strategy::Besd => {
+                let model = self.model_now()?.clone();
+                let mut rng = seeded(&[self.spec.seed, self.obs.len() as u64, PURPOSE_RECOMMEND]);
+                let theta = self.recommended_theta(&model.post, &mut rng);
+                let (mean, var) = model.post.mean_var(&theta, tau_max as f64);
+                let gain = self.best_gain_per_cost()?;
+                Ok(Recommendation {
+                    theta,
+                    tau: tau_max,
+                    mean,
+                    std: Some(var.sqrt()),
+                    n: model.post.n(),
+                    best_gain_per_cost: Some(gain),
+                    best_observed,
+                })
+            }
+            Strategy::Ei | Strategy::Lcb => {
+                let b = best_observed.clone().expect("observations exist");
+                let (mean, std, n) = match self.model_now() {
+                    Ok(m) => {
+                        let (mean, var) = m.post.mean_var(&b.theta, tau_max as f64);
+                        (mean, Some(var.sqrt()), m.post.n())
+                    }
+                    Err(_) => (b.y, None, 0),
+                };
+                Ok(Recommendation {
+                    theta: b.theta,
+                    tau: tau_max,
+                    mean,
+                    std,
+                    n,
+                    best_gain_per_cost: None,
+                    best_observed,
+                })
+            }
+            Strategy::Hyperband | Strategy::Random => {
+                let b = best_observed.clone().expect("observations exist");
+                // The observed mean: replicates of the same θ and budget are averaged.
+                let same: Vec<f64> = self
+                    .obs
+                    .iter()
+                    .filter(|o| o.theta == b.theta && o.tau == b.tau)
+                    .map(|o| o.y)
+                    .collect();
+                Ok(Recommendation {
+                    theta: b.theta,
+                    tau: tau_max,
+                    mean: same.iter().sum::<f64>() / same.len() as f64,
+                    std: None,
+                    n: self.obs.len(),
+                    best_gain_per_cost: None,
+                    best_observed,
+                })
+            }
+        }
+    }
+
+    /// The best gain per cost available now (no pending trials): the value of one more
+    /// experiment, cached per n.
+    fn best_gain_per_cost(&mut self) -> Result<f64, EngineError> {
+        let n = self.obs.len();
+        if let Some((at, g)) = self.gain {
+            if at == n {
+                return Ok(g);
+            }
+        }
+        let model = self.model_now()?.clone();
+        let mut rng = seeded(&[self.spec.seed, n as u64, PURPOSE_GAIN]);
+        let (_, _, g) = self.best_besd(&model.post, &model, &mut rng);
+        self.gain = Some((n, g));
+        Ok(g)
+    }
+
+    /// The budgets as the acquisition sees them: τ, cost and the noise of a new experiment.
+    fn acq_budgets(&self, model: &Model, post: &Posterior) -> Vec<Budget> {
+        let sp = &self.spec.space;
+        sp.budgets()
+            .iter()
+            .zip(sp.costs())
+            .map(|(&tau, &cost)| Budget {
+                tau: tau as f64,
+                cost,
+                noise: self.trial_noise(model, tau).max(post.jitter()),
+            })
+            .collect()
+    }
+
+    /// Θ′ without the candidate: the observed and pending θs (all in `post`), the current
+    /// recommendation, and the best L of 2L uniform points by posterior mean at τ_max.
+    fn theta_prime(&self, post: &Posterior, rng: &mut Xoshiro256PlusPlus) -> Vec<Vec<f64>> {
+        let (lo, hi) = self.bounds();
+        let sign = self.spec.goal.sign();
+        let tm = self.spec.space.tau_max() as f64;
+        let l = self.settings.theta_prime;
+        let mut pool: Vec<(f64, Vec<f64>)> = uniform_points(&lo, &hi, 2 * l, rng)
+            .into_iter()
+            .map(|t| (sign * post.mean(&t, tm), t))
+            .collect();
+        pool.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let mut out = self.observed_thetas(post, post.n());
+        out.push(self.recommended_theta(post, rng));
+        out.extend(pool.into_iter().take(l).map(|(_, t)| t));
+        out
+    }
+
+    /// The best (θ, τ) by gain per cost: every budget screened at random θs, the best pairs
+    /// refined by L-BFGS-B with the analytic gradient.
+    fn best_besd(
+        &self,
+        post: &Posterior,
+        model: &Model,
+        rng: &mut Xoshiro256PlusPlus,
+    ) -> (Vec<f64>, u64, f64) {
+        let prime = self.theta_prime(post, rng);
+        let budgets = self.acq_budgets(model, post);
+        let besd = Besd::new(post, self.spec.goal.sign(), &prime, true, budgets.clone());
+        let (lo, hi) = self.bounds();
+        let cands = uniform_points(&lo, &hi, self.settings.screen, rng);
+        let lines = prime.len() + 1;
+        let scores: Vec<Vec<f64>> = cands
+            .par_iter()
+            .map_init(
+                || Kg::with_capacity(lines),
+                |kg, c| {
+                    besd.gis_all(c, kg)
+                        .iter()
+                        .zip(&budgets)
+                        .map(|(g, b)| g / b.cost)
+                        .collect()
+                },
+            )
+            .collect();
+        let mut pairs: Vec<(f64, usize, usize)> = scores
+            .iter()
+            .enumerate()
+            .flat_map(|(i, s)| s.iter().enumerate().map(move |(b, v)| (*v, i, b)))
+            .filter(|p| p.0.is_finite())
+            .collect();
+        pairs.sort_by(|a, b| b.0.total_cmp(&a.0).then((a.1, a.2).cmp(&(b.1, b.2))));
+        let Some(&(v0, i0, b0)) = pairs.first() else {
+            return (cands[0].clone(), budgets[0].tau as u64, 0.0);
+        };
+        let mut best = (cands[i0].clone(), b0, v0);
+        let refined: Vec<(Vec<f64>, usize, f64)> = pairs
+            .iter()
+            .take(self.settings.starts)
+            .collect::<Vec<_>>()
+            .par_iter()
+            .filter_map(|&&(_, i, b)| {
+                let mut kg = Kg::with_capacity(lines);
+                let cost = budgets[b].cost;
+                minimize(
+                    |x| {
+                        let (g, grad) = besd.gis_grad(x, b, &mut kg);
+                        (-g / cost, grad.into_iter().map(|d| -d / cost).collect())
+                    },
+                    std::slice::from_ref(&cands[i]),
+                    &lo,
+                    &hi,
+                    OptSettings {
+                        max_iterations: 50,
+                        ..OptSettings::default()
+                    },
+                )
+                .map(|m| (m.x, b, -m.value))
+            })
+            .collect();
+        for r in refined {
+            if r.2 > best.2 {
+                best = r;
+            }
+        }
+        (best.0, budgets[best.1].tau as u64, best.2)
+    }
+
+    /// The best y observed at τ_max (at any budget if none there yet).
+    fn best_observed(&self) -> Option<BestObserved> {
+        let tau_max = self.spec.space.tau_max();
+        let sign = self.spec.goal.sign();
+        let pick = |at_max: bool| {
+            self.obs
+                .iter()
+                .filter(|o| !at_max || o.tau == tau_max)
+                .max_by(|a, b| (sign * a.y).total_cmp(&(sign * b.y)))
+        };
+        pick(true).or_else(|| pick(false)).map(|o| BestObserved {
+            theta: o.theta.clone(),
+            tau: o.tau,
+            y: o.y,
+        })
+    }
+
+    /// argmax of sign·μ(θ, τ_max) over Θ by multi-start, starting from the observed θs too.
+    fn recommended_theta(&self, post: &Posterior, rng: &mut Xoshiro256PlusPlus) -> Vec<f64> {
+        let (lo, hi) = self.bounds();
+        let extra = self.observed_thetas(post, post.n());
+        let effort = RecommendEffort {
+            screen: self.settings.screen,
+            starts: self.settings.starts,
+        };
+        let tm = self.spec.space.tau_max() as f64;
+        best_mean(
+            post,
+            tm,
+            self.spec.goal.sign(),
+            &lo,
+            &hi,
+            &extra,
+            effort,
+            rng,
+        )
+        .0
     }
 
     /// Posterior mean and variance of f (no noise, no fantasies).
@@ -301,8 +747,27 @@ impl Engine {
                 self.spec.space.check_theta(t)?;
             }
         }
-        self.model_now()?;
-        unimplemented!()
+        let model = self.model_now()?.clone();
+        let post = &model.post;
+        let (prime, own) = match discretization {
+            Some(ds) => (ds.to_vec(), false),
+            None => {
+                let mut rng = seeded(&[self.spec.seed, self.obs.len() as u64, PURPOSE_ACQ]);
+                (self.theta_prime(post, &mut rng), true)
+            }
+        };
+        let budgets = self.acq_budgets(&model, post);
+        let besd = Besd::new(post, self.spec.goal.sign(), &prime, own, budgets.clone());
+        let mut kg = Kg::with_capacity(prime.len() + 1);
+        let mut gis = Vec::with_capacity(points.len());
+        let mut per_cost = Vec::with_capacity(points.len());
+        for (theta, tau) in points {
+            let b = self.spec.space.budget_index(*tau)?;
+            let g = besd.gis_all(theta, &mut kg)[b];
+            gis.push(g);
+            per_cost.push(g / budgets[b].cost);
+        }
+        Ok((gis, per_cost))
     }
 
     pub fn model(&mut self) -> Result<ModelSnapshot, EngineError> {
@@ -339,7 +804,7 @@ impl Engine {
         let single = self.single_fidelity();
         (0..self.obs.len())
             .filter(|&i| !single || self.obs[i].tau == tau_max)
-            .take(self.cap)
+            .take(self.settings.cap)
             .collect()
     }
 
@@ -475,6 +940,10 @@ const BASE_JITTER: f64 = 1e-8;
 pub const FIT_CAP: usize = 300;
 const FIT_RANDOM_STARTS: usize = 3;
 const PURPOSE_FIT: u64 = 0xF17;
+const PURPOSE_SUGGEST: u64 = 0x5E6;
+const PURPOSE_RECOMMEND: u64 = 0x4EC;
+const PURPOSE_GAIN: u64 = 0x6A1;
+const PURPOSE_ACQ: u64 = 0xAC9;
 
 /// The largest refit threshold ≤ n (0 if none): 5, 10, 15, 20, then every 10 % growth.
 pub fn last_threshold(n: usize) -> usize {
@@ -495,15 +964,21 @@ fn parse_init_tag(tag: &str) -> Option<usize> {
     tag.strip_prefix(INIT_TAG)?.parse().ok()
 }
 
-/// Point `k` of the initial space-filling design.
-// Interim until the extendable Latin-hypercube design of `crate::design` lands.
-fn design_point(spec: &StudySpec, k: usize) -> Vec<f64> {
-    let mut rng = seeded(&[spec.seed, k as u64, 0x1D]);
-    spec.space
-        .params()
+/// The next unit of the space-filling design: one past the highest handed out.
+fn next_init_index(trials: &[Trial]) -> usize {
+    trials
         .iter()
-        .map(|p| p.low + rng.random::<f64>() * p.width())
-        .collect()
+        .filter_map(|t| t.tag.as_deref().and_then(parse_init_tag))
+        .map(|k| k + 1)
+        .max()
+        .unwrap_or(0)
+}
+
+/// Point `k` of the initial space-filling design: the first `initial_design` points are one
+/// Latin hypercube, later ones (while results are awaited) further hypercubes of that size.
+fn design_point(spec: &StudySpec, k: usize) -> Vec<f64> {
+    let sp = &spec.space;
+    SpaceFilling::new(&sp.lows(), &sp.highs(), spec.initial_design, spec.seed).point(k)
 }
 
 /// A generator seeded from a few integers (study seed, n, suggestion index, purpose).
@@ -526,6 +1001,7 @@ fn splitmix(mut z: u64) -> u64 {
 mod tests {
     use super::*;
     use crate::space::{Goal, Param, Space, Strategy};
+    use rand::Rng;
 
     pub(crate) fn spec(strategy: Strategy, checkpoints: bool) -> StudySpec {
         let params = (0..2)
@@ -639,5 +1115,220 @@ mod tests {
                 assert_ne!(s[i].theta, s[j].theta);
             }
         }
+    }
+
+    /// A study with observations from a smooth two-fidelity function (seeded).
+    fn filled(strategy: Strategy, n: usize) -> Engine {
+        let mut e = Engine::new(spec(strategy, false)).with_settings(small());
+        feed(&mut e, n, 3);
+        e
+    }
+
+    fn small() -> Settings {
+        Settings {
+            theta_prime: 30,
+            screen: 60,
+            starts: 2,
+            ..Settings::default()
+        }
+    }
+
+    fn feed(e: &mut Engine, n: usize, seed: u64) {
+        let mut rng = seeded(&[seed]);
+        for i in 0..n {
+            let theta = vec![rng.random::<f64>(), 2.0 * rng.random::<f64>()];
+            let tau = [10, 30, 100][i % 3];
+            let y = (3.0 * theta[0]).sin()
+                + 0.3 * theta[1]
+                + tau as f64 / 200.0
+                + 0.01 * rng.random::<f64>();
+            let y_var = (i % 4 == 0).then_some(0.001);
+            e.observe(Observation {
+                theta,
+                tau,
+                y,
+                y_var,
+                tag: None,
+            })
+            .unwrap();
+        }
+    }
+
+    /// The posterior recomputed from the published snapshot and the history, by a dense solve
+    /// written from DESIGN §3 alone, equals what the engine predicts.
+    #[test]
+    fn model_snapshot_recomputes_the_predictions() {
+        for n in [3, 12, 23] {
+            let mut e = filled(Strategy::Besd, n);
+            let m = e.model().unwrap();
+            assert_eq!(m.n, n);
+            let s = m.tau_covariance;
+            let phi = |tau: u64| [1.0, tau as f64 / m.tau_scale];
+            let q = |a: [f64; 2], b: [f64; 2]| {
+                a[0] * (s[0][0] * b[0] + s[0][1] * b[1]) + a[1] * (s[1][0] * b[0] + s[1][1] * b[1])
+            };
+            let k = |x: &[f64], tx: u64, y: &[f64], ty: u64| {
+                let r2: f64 = x
+                    .iter()
+                    .zip(y)
+                    .zip(&m.length_scales)
+                    .map(|((a, b), l)| ((a - b) / l).powi(2))
+                    .sum();
+                let r = r2.sqrt();
+                let m52 = (1.0 + 5f64.sqrt() * r + 5.0 * r2 / 3.0) * (-(5f64.sqrt()) * r).exp();
+                m.signal_variance * m52 * q(phi(tx), phi(ty))
+            };
+            let obs = &e.obs.clone();
+            let gram = nalgebra::DMatrix::from_fn(n, n, |i, j| {
+                let (a, b) = (&obs[i], &obs[j]);
+                k(&a.theta, a.tau, &b.theta, b.tau)
+                    + if i == j {
+                        (m.noise_variance + a.y_var.unwrap_or(0.0)).max(m.jitter)
+                    } else {
+                        0.0
+                    }
+            });
+            let r = nalgebra::DVector::from_iterator(n, obs.iter().map(|o| o.y - m.prior_mean));
+            let lu = gram.lu();
+            let w = lu.solve(&r).unwrap();
+            let points = vec![
+                (vec![0.2, 1.7], 100),
+                (vec![0.9, 0.1], 10),
+                (vec![0.5, 1.0], 30),
+            ];
+            let (mean, var) = e.predict(&points).unwrap();
+            for (p, (pm, pv)) in points.iter().zip(mean.iter().zip(&var)) {
+                let kx =
+                    nalgebra::DVector::from_fn(n, |i, _| k(&obs[i].theta, obs[i].tau, &p.0, p.1));
+                let dm = m.prior_mean + kx.dot(&w);
+                let dv = k(&p.0, p.1, &p.0, p.1) - kx.dot(&lu.solve(&kx).unwrap());
+                assert!(
+                    (pm - dm).abs() < 1e-8 * (1.0 + dm.abs()),
+                    "n {n}: {pm} vs {dm}"
+                );
+                assert!((pv - dv).abs() < 1e-8, "n {n}: {pv} vs {dv}");
+            }
+        }
+    }
+
+    #[test]
+    fn refits_happen_at_thresholds_only() {
+        assert_eq!(
+            (1..=40)
+                .map(last_threshold)
+                .collect::<std::collections::BTreeSet<_>>(),
+            [0, 5, 10, 15, 20, 22, 25, 28, 31, 35, 39]
+                .into_iter()
+                .collect()
+        );
+        let mut e = filled(Strategy::Besd, 4);
+        e.model().unwrap();
+        assert!(e.take_new_fits().is_empty());
+        feed(&mut e, 8, 5); // n = 12: threshold 10
+        e.model().unwrap();
+        let fits = e.take_new_fits();
+        assert_eq!(fits.iter().map(|f| f.n).collect::<Vec<_>>(), vec![10]);
+        feed(&mut e, 2, 6); // n = 14: same fit, appended
+        e.model().unwrap();
+        assert!(e.take_new_fits().is_empty());
+        assert_eq!(e.model().unwrap().n, 14);
+    }
+
+    #[test]
+    fn a_restarted_engine_answers_exactly_the_same() {
+        for strategy in [Strategy::Besd, Strategy::Ei, Strategy::Lcb] {
+            let mut a = filled(strategy, 26);
+            let trials: Vec<Trial> = (0..12)
+                .map(|i| Trial {
+                    theta: a.obs[i].theta.clone(),
+                    tau: a.obs[i].tau,
+                    tag: Some(format!("init:{i}")),
+                    state: TrialState::Complete,
+                })
+                .collect();
+            let sa = a.suggest(2, &trials).unwrap();
+            let ra = a.recommend().unwrap();
+            let fits = a.take_new_fits();
+            assert!(!fits.is_empty());
+            // Persisted as JSON and read back, as the server does.
+            let json: Vec<String> = fits
+                .iter()
+                .map(|f| serde_json::to_string(f).unwrap())
+                .collect();
+            let mut b = Engine::new(a.spec.clone()).with_settings(small());
+            for o in &a.obs {
+                b.observe(o.clone()).unwrap();
+            }
+            for j in &json {
+                b.restore_fit(serde_json::from_str(j).unwrap());
+            }
+            assert_eq!(b.suggest(2, &trials).unwrap(), sa, "{strategy:?}");
+            assert_eq!(b.recommend().unwrap(), ra, "{strategy:?}");
+            assert!(
+                b.take_new_fits().is_empty(),
+                "restored fits are reused, not redone"
+            );
+            assert_eq!(b.model().unwrap(), a.model().unwrap());
+        }
+    }
+
+    #[test]
+    fn concurrent_suggestions_differ_and_pending_trials_repel() {
+        for strategy in [Strategy::Besd, Strategy::Ei, Strategy::Lcb] {
+            let mut e = filled(strategy, 24);
+            let trials: Vec<Trial> = Vec::new();
+            let batch = e.suggest(4, &trials).unwrap();
+            assert!(batch
+                .iter()
+                .all(|s| s.phase == Phase::Model && s.acquisition.is_some()));
+            for i in 0..4 {
+                for j in 0..i {
+                    assert_ne!(
+                        (&batch[i].theta, batch[i].tau),
+                        (&batch[j].theta, batch[j].tau),
+                        "{strategy:?}"
+                    );
+                }
+            }
+            // The same first trial handed out as pending: the next suggestion moves on.
+            let pending = vec![trial(&batch[0], TrialState::Pending)];
+            let next = e.suggest(1, &pending).unwrap();
+            assert_ne!(
+                (&next[0].theta, next[0].tau),
+                (&batch[0].theta, batch[0].tau)
+            );
+        }
+    }
+
+    #[test]
+    fn acquisition_with_a_discretization_uses_exactly_it() {
+        let mut e = filled(Strategy::Besd, 15);
+        let pts = vec![(vec![0.3, 0.4], 10), (vec![0.3, 0.4], 100)];
+        let disc = vec![vec![0.1, 0.1], vec![0.9, 1.9]];
+        let (gis, per_cost) = e.acquisition(&pts, Some(&disc)).unwrap();
+        assert!(gis.iter().all(|g| *g >= 0.0));
+        assert!((per_cost[0] - gis[0] / 10.0).abs() < 1e-15);
+        assert!((per_cost[1] - gis[1] / 100.0).abs() < 1e-15);
+        // One line in Θ′: nothing to gain.
+        let (gis, _) = e.acquisition(&pts, Some(&disc[..1])).unwrap();
+        assert_eq!(gis, vec![0.0, 0.0]);
+        assert!(e.acquisition(&[(vec![0.3], 10)], None).is_err());
+    }
+
+    #[test]
+    fn recommendations_follow_the_strategy() {
+        let mut e = filled(Strategy::Besd, 20);
+        let r = e.recommend().unwrap();
+        assert_eq!(r.tau, 100);
+        assert!(r.std.is_some() && r.best_gain_per_cost.is_some_and(|g| g >= 0.0));
+        // The model's own argmin: no observed θ has a lower mean at τ_max.
+        let pts: Vec<(Vec<f64>, u64)> = e.obs.iter().map(|o| (o.theta.clone(), 100)).collect();
+        let (means, _) = e.predict(&pts).unwrap();
+        assert!(means.iter().all(|m| *m >= r.mean - 1e-9));
+        let mut h = filled(Strategy::Random, 20);
+        let r = h.recommend().unwrap();
+        let bo = r.best_observed.clone().unwrap();
+        assert_eq!((r.theta, r.mean, r.std), (bo.theta, bo.y, None));
+        assert_eq!(bo.tau, 100);
     }
 }

@@ -1,5 +1,6 @@
 //! Acquisition: what to try next, and the recommendation.
 
+pub mod besd;
 pub mod ei;
 pub mod hyperband;
 pub mod kg;

@@ -249,24 +249,20 @@ impl Posterior {
         let mut k = Vec::new();
         self.cross(theta, tau, &mut k);
         let mean = self.prior_mean + dot(&k, &self.alpha);
-        // J[i][j] = ∂k(θ, x_i)/∂θ_j, stored per j.
+        // jac[j][i] = ∂k(θ, x_i)/∂θ_j.
         let mut jac = vec![vec![0.0; n]; d];
         let mut g = vec![0.0; d];
         for i in 0..n {
             self.kernel
                 .grad_a(theta, tau, self.theta(i), self.taus[i], &mut g);
-            for j in 0..d {
-                jac[j][i] = g[j];
+            for (col, gj) in jac.iter_mut().zip(&g) {
+                col[i] = *gj;
             }
         }
         let dmean: Vec<f64> = jac.iter().map(|c| dot(c, &self.alpha)).collect();
-        let mut v = k;
+        let mut v = k.clone();
         self.solve_in_place(&mut v);
-        let kv: f64 = {
-            let mut kk = Vec::new();
-            self.cross(theta, tau, &mut kk);
-            dot(&kk, &v)
-        };
+        let kv = dot(&k, &v);
         let var = self.kernel.prior_var(tau) - kv;
         let dvar: Vec<f64> = jac.iter().map(|c| -2.0 * dot(c, &v)).collect();
         if var <= 0.0 {

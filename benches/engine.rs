@@ -1,0 +1,103 @@
+//! Engine speed (issue 3): d = 4, 3 budgets, default settings.
+//! - one BESD suggestion at n = 200 and n = 2000 (model already fitted),
+//! - one MAP refit at n = 200,
+//! - one recommendation at n = 200 (argmax of the mean; the gain-per-cost figure is cached per n
+//!   and costs one suggestion the first time).
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use besd::engine::{Engine, Observation, Settings, Trial};
+use besd::gp::hyper::{fit, FitData};
+use besd::space::{Goal, Param, Space, Strategy, StudySpec};
+use criterion::{criterion_group, criterion_main, Criterion};
+use rand::{Rng, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+const D: usize = 4;
+const BUDGETS: [u64; 3] = [200, 600, 1000];
+
+fn spec() -> StudySpec {
+    let params = (0..D)
+        .map(|j| Param {
+            name: format!("x{j}"),
+            low: 0.0,
+            high: 9.0,
+        })
+        .collect();
+    let space = Space::new(params, BUDGETS.to_vec(), None).unwrap();
+    StudySpec::new(space, Goal::Minimize, Strategy::Besd, 10, 1, true).unwrap()
+}
+
+/// A smooth multi-fidelity test score: low budgets see a shifted, scaled version.
+fn score(theta: &[f64], tau: u64, rng: &mut impl Rng) -> f64 {
+    let t = tau as f64 / 1000.0;
+    let g: f64 = theta
+        .iter()
+        .enumerate()
+        .map(|(j, x)| ((x - 3.0 - j as f64) / 3.0).powi(2))
+        .sum();
+    5.0 + g * (0.5 + 0.5 * t)
+        + (1.0 - t) * (theta[0] / 3.0).sin()
+        + 0.05 * (rng.random::<f64>() - 0.5)
+}
+
+fn engine_with(n: usize) -> Engine {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(n as u64);
+    let mut e = Engine::new(spec()).with_settings(Settings::default());
+    for i in 0..n {
+        let theta: Vec<f64> = (0..D).map(|_| rng.random::<f64>() * 9.0).collect();
+        let tau = BUDGETS[i % 3];
+        let y = score(&theta, tau, &mut rng);
+        e.observe(Observation {
+            theta,
+            tau,
+            y,
+            y_var: Some(0.001),
+            tag: None,
+        })
+        .unwrap();
+    }
+    e.model().unwrap();
+    e
+}
+
+fn no_trials() -> Vec<Trial> {
+    Vec::new()
+}
+
+fn benches(c: &mut Criterion) {
+    let mut g = c.benchmark_group("engine");
+    g.sample_size(10).measurement_time(Duration::from_secs(10));
+    let mut e200 = engine_with(200);
+    g.bench_function("suggest_n200", |b| {
+        b.iter(|| black_box(e200.suggest(1, &no_trials()).unwrap()))
+    });
+    e200.recommend().unwrap();
+    g.bench_function("recommend_n200", |b| {
+        b.iter(|| black_box(e200.recommend().unwrap()))
+    });
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
+    let mut data = FitData::default();
+    for i in 0..200 {
+        let theta: Vec<f64> = (0..D).map(|_| rng.random::<f64>() * 9.0).collect();
+        data.y.push(score(&theta, BUDGETS[i % 3], &mut rng));
+        data.taus.push(BUDGETS[i % 3] as f64);
+        data.thetas.push(theta);
+        data.v.push(0.001);
+    }
+    g.bench_function("refit_n200", |b| {
+        b.iter(|| {
+            let mut r = Xoshiro256PlusPlus::seed_from_u64(1);
+            black_box(fit(&data, &[9.0; D], 1000.0, 1e-8, 3, &mut r))
+        })
+    });
+    let mut e2000 = engine_with(2000);
+    g.bench_function("suggest_n2000", |b| {
+        b.iter(|| black_box(e2000.suggest(1, &no_trials()).unwrap()))
+    });
+    g.finish();
+}
+
+criterion_group!(engine, benches);
+criterion_main!(engine);

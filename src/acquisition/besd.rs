@@ -1,0 +1,459 @@
+//! BESD's acquisition (DESIGN §4): the gain in score of one more experiment z = (θ, τ), per cost,
+//!
+//!   a_i = sign · μⁿ(θ′_i, τ_max),   b_i = Covⁿ((θ′_i, τ_max), z) / √(Varⁿ(z) + λ(z)),
+//!   GiS(z) = h(a, b),   acquisition(z) = GiS(z) / cost(τ),
+//!
+//! over a discretisation Θ′ fixed for the whole suggestion, plus (optionally) the candidate's
+//! own θ at τ_max, whose a and b then move with θ and enter the gradient.
+//!
+//! The kernel factorises as k(x, (θ, τ)) = σ² M52(θ_x, θ) (Sφ_x)ᵀ φ(τ), linear in φ(τ) = (1, t):
+//! two solves per θ give the covariances at every budget. For one budget the gradient costs one
+//! more solve, by the adjoint e = K⁻¹ K(X, Θ′) g instead of d solves for ∂k/∂θ.
+
+use crate::acquisition::kg::Kg;
+use crate::gp::kernel::{dm52_dr2, m52};
+use crate::gp::posterior::{dot, Posterior};
+
+/// One budget as the acquisition sees it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Budget {
+    pub tau: f64,
+    pub cost: f64,
+    /// λ + v̄(τ), floored at the jitter: the noise of an experiment there.
+    pub noise: f64,
+}
+
+/// The acquisition over one posterior and one fixed Θ′.
+#[derive(Debug, Clone)]
+pub struct Besd<'a> {
+    post: &'a Posterior,
+    sign: f64,
+    tau_max: f64,
+    /// Θ′ (fixed part), flattened.
+    prime: Vec<f64>,
+    /// sign · μ at Θ′.
+    a: Vec<f64>,
+    /// K(Θ′ at τ_max, X), row-major L × n.
+    kp: Vec<f64>,
+    /// Sφ(τ_x) of every observation.
+    sphi: Vec<[f64; 2]>,
+    /// Sφ(τ_max).
+    w: [f64; 2],
+    own: bool,
+    pub budgets: Vec<Budget>,
+}
+
+/// Per-θ quantities shared by every budget.
+struct Column {
+    /// M52(θ_x, θ) for every observation.
+    m: Vec<f64>,
+    /// M52(θ′_i, θ) for Θ′.
+    mp: Vec<f64>,
+}
+
+impl<'a> Besd<'a> {
+    /// `prime`: the fixed part of Θ′; `own`: whether the candidate's θ joins it.
+    pub fn new(
+        post: &'a Posterior,
+        sign: f64,
+        prime: &[Vec<f64>],
+        own: bool,
+        budgets: Vec<Budget>,
+    ) -> Besd<'a> {
+        let k = post.kernel();
+        let tau_max = k.tau_max;
+        let n = post.n();
+        let mut kp = Vec::with_capacity(prime.len() * n);
+        for t in prime {
+            for x in 0..n {
+                kp.push(k.k(t, tau_max, post.theta(x), post.tau(x)));
+            }
+        }
+        Besd {
+            post,
+            sign,
+            tau_max,
+            a: prime.iter().map(|t| sign * post.mean(t, tau_max)).collect(),
+            prime: prime.concat(),
+            kp,
+            sphi: (0..n).map(|x| post.s_phi(x)).collect(),
+            w: k.s_phi(k.phi(tau_max)),
+            own,
+            budgets,
+        }
+    }
+
+    fn d(&self) -> usize {
+        self.post.kernel().dim()
+    }
+
+    fn lines(&self) -> usize {
+        self.a.len()
+    }
+
+    fn prime_theta(&self, i: usize) -> &[f64] {
+        let d = self.d();
+        &self.prime[i * d..(i + 1) * d]
+    }
+
+    fn column(&self, theta: &[f64]) -> Column {
+        let k = self.post.kernel();
+        Column {
+            m: (0..self.post.n())
+                .map(|x| m52(k.r2(self.post.theta(x), theta)))
+                .collect(),
+            mp: (0..self.lines())
+                .map(|i| m52(k.r2(self.prime_theta(i), theta)))
+                .collect(),
+        }
+    }
+
+    /// K(Θ′, X) u.
+    fn kp_times(&self, u: &[f64]) -> Vec<f64> {
+        let n = self.post.n();
+        if n == 0 {
+            return vec![0.0; self.lines()];
+        }
+        self.kp.chunks_exact(n).map(|row| dot(row, u)).collect()
+    }
+
+    /// GiS at θ for every budget (no cost division).
+    pub fn gis_all(&self, theta: &[f64], kg: &mut Kg) -> Vec<f64> {
+        let k = self.post.kernel();
+        let s2 = k.signal_variance;
+        let col = self.column(theta);
+        let n = self.post.n();
+        let mut a0: Vec<f64> = (0..n).map(|x| s2 * col.m[x] * self.sphi[x][0]).collect();
+        let mut a1: Vec<f64> = (0..n).map(|x| s2 * col.m[x] * self.sphi[x][1]).collect();
+        let (k0, k1) = (a0.clone(), a1.clone());
+        self.post.solve_in_place(&mut a0);
+        self.post.solve_in_place(&mut a1);
+        let (u0, u1) = (a0, a1);
+        let c0 = self.kp_times(&u0);
+        let c1 = self.kp_times(&u1);
+        let q00 = dot(&k0, &u0);
+        let q01 = dot(&k0, &u1);
+        let q11 = dot(&k1, &u1);
+        let kown: Vec<f64> = k0.iter().zip(&k1).map(|(p, q)| p + q).collect();
+        let own_mean = self.post.prior_mean() + dot(&kown, self.post.alpha());
+        let (o0, o1) = (dot(&kown, &u0), dot(&kown, &u1));
+        let mut a = self.a.clone();
+        if self.own {
+            a.push(self.sign * own_mean);
+        }
+        let mut b = vec![0.0; a.len()];
+        self.budgets
+            .iter()
+            .map(|bud| {
+                let t = bud.tau / self.tau_max;
+                let phi = [1.0, t];
+                let ws = self.w[0] + self.w[1] * t;
+                let var =
+                    (s2 * k.tau_part(phi, phi) - (q00 + 2.0 * t * q01 + t * t * q11)).max(0.0);
+                let s = (var + bud.noise).sqrt();
+                for i in 0..self.lines() {
+                    b[i] = (s2 * col.mp[i] * ws - (c0[i] + t * c1[i])) / s;
+                }
+                if self.own {
+                    b[self.lines()] = (s2 * ws - (o0 + t * o1)) / s;
+                }
+                kg.value(&a, &b)
+            })
+            .collect()
+    }
+
+    /// GiS at (θ, budget) and its gradient in θ.
+    pub fn gis_grad(&self, theta: &[f64], budget: usize, kg: &mut Kg) -> (f64, Vec<f64>) {
+        let k = self.post.kernel();
+        let d = self.d();
+        let n = self.post.n();
+        let s2 = k.signal_variance;
+        let bud = self.budgets[budget];
+        let t = bud.tau / self.tau_max;
+        let phi = [1.0, t];
+        let ws = self.w[0] + self.w[1] * t;
+        let col = self.column(theta);
+        // Per observation: (Sφ_x)·φ(τ) and (Sφ_x)·φ(τ_max).
+        let pz: Vec<f64> = self.sphi.iter().map(|s| s[0] + s[1] * t).collect();
+        let pm: Vec<f64> = self.sphi.iter().map(|s| s[0] + s[1]).collect();
+        let kz: Vec<f64> = (0..n).map(|x| s2 * col.m[x] * pz[x]).collect();
+        let kown: Vec<f64> = (0..n).map(|x| s2 * col.m[x] * pm[x]).collect();
+        let mut u = kz.clone();
+        self.post.solve_in_place(&mut u);
+        let uown = if self.own {
+            let mut v = kown.clone();
+            self.post.solve_in_place(&mut v);
+            v
+        } else {
+            Vec::new()
+        };
+        let c = self.kp_times(&u);
+        let var = (s2 * k.tau_part(phi, phi) - dot(&kz, &u)).max(0.0);
+        let s = (var + bud.noise).sqrt();
+        let lines = self.lines() + usize::from(self.own);
+        let mut a = self.a.clone();
+        let mut b: Vec<f64> = (0..self.lines())
+            .map(|i| (s2 * col.mp[i] * ws - c[i]) / s)
+            .collect();
+        if self.own {
+            a.push(self.sign * (self.post.prior_mean() + dot(&kown, self.post.alpha())));
+            b.push((s2 * ws - dot(&kown, &u)) / s);
+        }
+        let mut da = vec![0.0; lines];
+        let mut db = vec![0.0; lines];
+        let h = kg.value_and_grad(&a, &b, &mut da, &mut db);
+        // Adjoint of the Θ′ covariances: e = K⁻¹ K(X, Θ′) g, g_i = ∂h/∂b_i / s.
+        let mut e = vec![0.0; n];
+        for (i, dbi) in db[..self.lines()].iter().enumerate() {
+            let g = dbi / s;
+            if g != 0.0 {
+                for (ex, kx) in e.iter_mut().zip(&self.kp[i * n..(i + 1) * n]) {
+                    *ex += g * kx;
+                }
+            }
+        }
+        self.post.solve_in_place(&mut e);
+        let sum_db_b: f64 = db.iter().zip(&b).map(|(g, b)| g * b).sum();
+        let (g_own, da_own) = if self.own {
+            (db[self.lines()] / s, da[self.lines()])
+        } else {
+            (0.0, 0.0)
+        };
+        let alpha = self.post.alpha();
+        // ∂h/∂θ_j = Σ_x dm_xj σ² [pz_x Pz_x + pm_x Pown_x] + σ² ws Σ_i g_i dmp_ij.
+        let mut grad = vec![0.0; d];
+        for x in 0..n {
+            let mut p_z = -e[x] + sum_db_b / (s * s) * u[x];
+            let mut p_own = 0.0;
+            if self.own {
+                p_z -= g_own * uown[x];
+                p_own = -g_own * u[x] + da_own * self.sign * alpha[x];
+            }
+            let coef = s2 * (pz[x] * p_z + pm[x] * p_own);
+            if coef != 0.0 {
+                let xt = self.post.theta(x);
+                let dm = dm52_dr2(k.r2(xt, theta));
+                for j in 0..d {
+                    grad[j] += coef * dm * 2.0 * (theta[j] - xt[j]) * k.inv_ls2[j];
+                }
+            }
+        }
+        for (i, dbi) in db[..self.lines()].iter().enumerate() {
+            let g = dbi / s;
+            if g != 0.0 {
+                let pt = self.prime_theta(i);
+                let dm = dm52_dr2(k.r2(pt, theta));
+                let coef = s2 * ws * g * dm;
+                for j in 0..d {
+                    grad[j] += coef * 2.0 * (theta[j] - pt[j]) * k.inv_ls2[j];
+                }
+            }
+        }
+        (h, grad)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gp::kernel::{Hyper, Kernel};
+    use nalgebra::{DMatrix, DVector};
+    use rand::{Rng, SeedableRng};
+    use rand_xoshiro::Xoshiro256PlusPlus;
+
+    const TAU_MAX: f64 = 9.0;
+
+    fn hyper() -> Hyper {
+        Hyper {
+            signal_variance: 0.8,
+            length_scales: vec![0.35, 0.5],
+            tau_cholesky: [0.7, 0.4, 0.3],
+            noise_variance: 0.02,
+        }
+    }
+
+    struct Problem {
+        thetas: Vec<Vec<f64>>,
+        taus: Vec<f64>,
+        y: Vec<f64>,
+        noise: Vec<f64>,
+        post: Posterior,
+    }
+
+    fn problem(n: usize, seed: u64) -> Problem {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+        let kernel = Kernel::new(&hyper(), TAU_MAX);
+        let mut post = Posterior::prior(kernel, 0.3, 1e-10);
+        let mut p = Problem {
+            thetas: vec![],
+            taus: vec![],
+            y: vec![],
+            noise: vec![],
+            post: post.clone(),
+        };
+        for _ in 0..n {
+            let t = vec![rng.random::<f64>(), rng.random::<f64>()];
+            let tau = [1.0, 4.0, 9.0][rng.random_range(0..3)];
+            let y = (4.0 * t[0]).sin() * (tau / TAU_MAX) + t[1];
+            let v = 0.02 + 0.01 * rng.random::<f64>();
+            post.append(&t, tau, y, v);
+            p.thetas.push(t);
+            p.taus.push(tau);
+            p.y.push(y);
+            p.noise.push(v);
+        }
+        p.post = post;
+        p
+    }
+
+    fn budgets() -> Vec<Budget> {
+        vec![
+            Budget {
+                tau: 1.0,
+                cost: 1.0,
+                noise: 0.02,
+            },
+            Budget {
+                tau: 4.0,
+                cost: 3.0,
+                noise: 0.03,
+            },
+            Budget {
+                tau: 9.0,
+                cost: 9.0,
+                noise: 0.02,
+            },
+        ]
+    }
+
+    #[test]
+    fn gradient_matches_finite_differences() {
+        let p = problem(15, 1);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
+        let mut prime: Vec<Vec<f64>> = (0..20).map(|_| vec![rng.random(), rng.random()]).collect();
+        prime.push(p.thetas[3].clone());
+        let mut kg = Kg::new();
+        for own in [true, false] {
+            for sign in [1.0, -1.0] {
+                let besd = Besd::new(&p.post, sign, &prime, own, budgets());
+                // θ on a point of Θ′ (r = 0 there) only without the own line: with it, the two
+                // lines coincide and h has a genuine kink.
+                let mut thetas = vec![vec![0.31, 0.72], vec![0.8, 0.15]];
+                if !own {
+                    thetas.push(p.thetas[3].clone());
+                }
+                for theta in thetas {
+                    let all = besd.gis_all(&theta, &mut kg);
+                    for (b, want) in all.iter().enumerate() {
+                        let (v, g) = besd.gis_grad(&theta, b, &mut kg);
+                        assert!((v - want).abs() < 1e-12 * (1.0 + v), "{v} vs {want}");
+                        assert!(v > 0.0);
+                        for j in 0..2 {
+                            let e = 1e-6;
+                            let mut up = theta.clone();
+                            up[j] += e;
+                            let mut dn = theta.clone();
+                            dn[j] -= e;
+                            let fd = (besd.gis_all(&up, &mut kg)[b]
+                                - besd.gis_all(&dn, &mut kg)[b])
+                                / (2.0 * e);
+                            assert!(
+                                (g[j] - fd).abs() < 1e-6 * (1.0 + fd.abs()),
+                                "own {own} sign {sign} b {b} j {j} θ {theta:?}: {} vs {fd}",
+                                g[j]
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// GiS against a brute-force Monte Carlo of the one-step look-ahead
+    /// E[max_i sign·μⁿ⁺¹(θ′_i)] − max_i sign·μⁿ(θ′_i), with μⁿ⁺¹ from a dense solve of the
+    /// n + 1 system (linear in the new y) and y drawn from the predictive distribution.
+    #[test]
+    fn gis_matches_a_monte_carlo_look_ahead() {
+        let p = problem(8, 2);
+        let k = p.post.kernel().clone();
+        let prime = vec![
+            vec![0.1, 0.2],
+            vec![0.5, 0.9],
+            vec![0.85, 0.4],
+            vec![0.3, 0.6],
+        ];
+        let mut kg = Kg::new();
+        for (sign, own, theta, b) in [
+            (1.0, false, vec![0.45, 0.7], 1usize),
+            (-1.0, true, vec![0.2, 0.3], 0),
+            (1.0, true, vec![0.9, 0.5], 2),
+        ] {
+            let bud = budgets()[b];
+            let besd = Besd::new(&p.post, sign, &prime, own, budgets());
+            let gis = besd.gis_all(&theta, &mut kg)[b];
+            let mut pts = prime.clone();
+            if own {
+                pts.push(theta.clone());
+            }
+            // Dense system with the candidate appended.
+            let n = p.y.len();
+            let mut xs = p.thetas.clone();
+            xs.push(theta.clone());
+            let mut ts = p.taus.clone();
+            ts.push(bud.tau);
+            let mut noise = p.noise.clone();
+            noise.push(bud.noise);
+            let kk = |i: usize, j: usize| k.k(&xs[i], ts[i], &xs[j], ts[j]);
+            let big = DMatrix::from_fn(n + 1, n + 1, |i, j| {
+                kk(i, j) + if i == j { noise[i] } else { 0.0 }
+            });
+            let small = big.view((0, 0), (n, n)).into_owned();
+            let r = DVector::from_iterator(n, p.y.iter().map(|y| y - 0.3));
+            let small_lu = small.clone().lu();
+            let big_lu = big.lu();
+            let mean_n = |x: &[f64], tau: f64| {
+                let kx = DVector::from_fn(n, |i, _| k.k(&xs[i], ts[i], x, tau));
+                0.3 + kx.dot(&small_lu.solve(&r).unwrap())
+            };
+            // Predictive of the new y.
+            let kz = DVector::from_fn(n, |i, _| kk(i, n));
+            let mz = mean_n(&theta, bud.tau);
+            let vz = kk(n, n) + bud.noise - kz.dot(&small_lu.solve(&kz).unwrap());
+            // μⁿ⁺¹(x) = c_x + d_x y.
+            let coef: Vec<(f64, f64)> = pts
+                .iter()
+                .map(|x| {
+                    let kx = DVector::from_fn(n + 1, |i, _| k.k(&xs[i], ts[i], x, TAU_MAX));
+                    let w = big_lu.solve(&kx).unwrap();
+                    let c = 0.3 + (0..n).map(|i| w[i] * r[i]).sum::<f64>() - w[n] * 0.3;
+                    (c, w[n])
+                })
+                .collect();
+            let now = pts
+                .iter()
+                .map(|x| sign * mean_n(x, TAU_MAX))
+                .fold(f64::NEG_INFINITY, f64::max);
+            let mut rng = Xoshiro256PlusPlus::seed_from_u64(17);
+            let draws = 400_000;
+            let (mut sum, mut sum2) = (0.0, 0.0);
+            for _ in 0..draws {
+                let (u1, u2): (f64, f64) = (rng.random(), rng.random());
+                let z = (-2.0 * (1.0 - u1).ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
+                let y = mz + vz.sqrt() * z;
+                let best = coef
+                    .iter()
+                    .map(|(c, d)| sign * (c + d * y))
+                    .fold(f64::NEG_INFINITY, f64::max);
+                sum += best - now;
+                sum2 += (best - now).powi(2);
+            }
+            let mc = sum / draws as f64;
+            let se = ((sum2 / draws as f64 - mc * mc) / draws as f64).sqrt();
+            assert!(
+                (gis - mc).abs() < 4.0 * se + 1e-9,
+                "GiS {gis} vs MC {mc} ± {se}"
+            );
+            assert!(gis > 10.0 * se, "the case must not be trivial: {gis}");
+        }
+    }
+}
