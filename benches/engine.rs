@@ -1,4 +1,5 @@
-//! Engine speed (issue 3): d = 4, 3 budgets, default settings.
+//! Engine speed (issue 3): d = 4, 3 budgets, default settings; the histories are checkpointed
+//! runs (each θ observed at all three budgets), as the simulated workers produce them.
 //! - one BESD suggestion at n = 200 and n = 2000 (model already fitted),
 //! - one MAP refit at n = 200,
 //! - one recommendation at n = 200 (argmax of the mean; the gain-per-cost figure is cached per n
@@ -45,8 +46,13 @@ fn score(theta: &[f64], tau: u64, rng: &mut impl Rng) -> f64 {
 fn engine_with(n: usize) -> Engine {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(n as u64);
     let mut e = Engine::new(spec()).with_settings(Settings::default());
+    let mut theta: Vec<f64> = Vec::new();
     for i in 0..n {
-        let theta: Vec<f64> = (0..D).map(|_| rng.random::<f64>() * 9.0).collect();
+        // As the simulated workers report: one run per θ, a result at every budget it passes.
+        if i % 3 == 0 {
+            theta = (0..D).map(|_| rng.random::<f64>() * 9.0).collect();
+        }
+        let theta = theta.clone();
         let tau = BUDGETS[i % 3];
         let y = score(&theta, tau, &mut rng);
         e.observe(Observation {

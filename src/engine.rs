@@ -628,17 +628,22 @@ impl Engine {
         let cands = uniform_points(&lo, &hi, self.settings.screen, rng);
         let lines = prime.len() + 1;
         let scores: Vec<Vec<f64>> = cands
-            .par_iter()
+            .par_chunks(SCREEN_BATCH)
             .map_init(
                 || Kg::with_capacity(lines),
-                |kg, c| {
-                    besd.gis_all(c, kg)
-                        .iter()
-                        .zip(&budgets)
-                        .map(|(g, b)| g / b.cost)
-                        .collect()
+                |kg, chunk| {
+                    besd.gis_batch(chunk, kg)
+                        .into_iter()
+                        .map(|g| {
+                            g.iter()
+                                .zip(&budgets)
+                                .map(|(g, b)| g / b.cost)
+                                .collect::<Vec<f64>>()
+                        })
+                        .collect::<Vec<_>>()
                 },
             )
+            .flatten()
             .collect();
         let mut pairs: Vec<(f64, usize, usize)> = scores
             .iter()
@@ -668,7 +673,7 @@ impl Engine {
                     &lo,
                     &hi,
                     OptSettings {
-                        max_iterations: 50,
+                        max_iterations: 30,
                         ..OptSettings::default()
                     },
                 )
@@ -938,8 +943,10 @@ const BASE_JITTER: f64 = 1e-8;
 /// marginal likelihood costs O(n³) per evaluation, and a few hundred points pin down d + 5
 /// hyperparameters well.
 pub const FIT_CAP: usize = 300;
-const FIT_RANDOM_STARTS: usize = 3;
+const FIT_RANDOM_STARTS: usize = 2;
 const PURPOSE_FIT: u64 = 0xF17;
+/// θs screened together (their solves share passes over the Cholesky factor).
+const SCREEN_BATCH: usize = 8;
 const PURPOSE_SUGGEST: u64 = 0x5E6;
 const PURPOSE_RECOMMEND: u64 = 0x4EC;
 const PURPOSE_GAIN: u64 = 0x6A1;
@@ -1330,5 +1337,38 @@ mod tests {
         let bo = r.best_observed.clone().unwrap();
         assert_eq!((r.theta, r.mean, r.std), (bo.theta, bo.y, None));
         assert_eq!(bo.tau, 100);
+    }
+
+    #[test]
+    fn hyperband_runs_its_schedule_over_the_tagged_trials() {
+        let mut e = Engine::new(spec(Strategy::Hyperband, false));
+        let rung0 = e.suggest(81, &[]).unwrap();
+        assert!(rung0
+            .iter()
+            .all(|s| s.tau == 10 && s.tag.as_deref().unwrap().starts_with("hb:0:0:")));
+        let mut trials = Vec::new();
+        for s in &rung0 {
+            let y = s.theta[0] + s.theta[1];
+            e.observe(Observation {
+                theta: s.theta.clone(),
+                tau: s.tau,
+                y,
+                y_var: None,
+                tag: s.tag.clone(),
+            })
+            .unwrap();
+            trials.push(trial(s, TrialState::Complete));
+        }
+        // Minimise: the 27 promoted are the 27 smallest θ₀ + θ₁, now at the middle budget.
+        let rung1 = e.suggest(27, &trials).unwrap();
+        assert!(rung1.iter().all(|s| s.tau == 30));
+        let mut sums: Vec<f64> = rung0.iter().map(|s| s.theta[0] + s.theta[1]).collect();
+        sums.sort_by(f64::total_cmp);
+        for s in &rung1 {
+            assert!(s.theta[0] + s.theta[1] <= sums[26] + 1e-12);
+        }
+        let r = e.recommend().unwrap();
+        assert_eq!(r.mean, sums[0]);
+        assert_eq!(r.std, None);
     }
 }

@@ -34,6 +34,18 @@ fn best_truth() -> f64 {
 }
 
 fn regret(strategy: Strategy, seed: u64, best: f64) -> f64 {
+    // Small Θ′ and screening keep the test fast; the defaults are benchmarked separately.
+    let settings = Settings {
+        theta_prime: 40,
+        screen: 80,
+        starts: 2,
+        ..Settings::default()
+    };
+    run(strategy, seed, best, settings).0
+}
+
+/// Regret of the recommendation after TOTAL_COST, and the mean time of one suggestion.
+fn run(strategy: Strategy, seed: u64, best: f64, settings: Settings) -> (f64, f64) {
     let params = (0..2)
         .map(|j| Param {
             name: format!("x{j}"),
@@ -43,19 +55,16 @@ fn regret(strategy: Strategy, seed: u64, best: f64) -> f64 {
         .collect();
     let space = Space::new(params, BUDGETS.to_vec(), None).unwrap();
     let spec = StudySpec::new(space, Goal::Minimize, strategy, 4, seed, false).unwrap();
-    // Small Θ′ and screening keep the test fast; the defaults are benchmarked separately.
-    let settings = Settings {
-        theta_prime: 40,
-        screen: 80,
-        starts: 2,
-        ..Settings::default()
-    };
     let mut engine = Engine::new(spec).with_settings(settings);
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(1000 + seed);
     let mut trials: Vec<Trial> = Vec::new();
     let mut spent = 0.0;
+    let (mut took, mut calls) = (0.0, 0);
     while spent < TOTAL_COST {
+        let clock = std::time::Instant::now();
         let s = engine.suggest(1, &trials).unwrap().remove(0);
+        took += clock.elapsed().as_secs_f64();
+        calls += 1;
         spent += s.tau as f64;
         let y = observe_at(&s.theta, s.tau, &mut rng);
         engine
@@ -74,7 +83,35 @@ fn regret(strategy: Strategy, seed: u64, best: f64) -> f64 {
             state: TrialState::Complete,
         });
     }
-    truth(&engine.recommend().unwrap().theta) - best
+    let regret = truth(&engine.recommend().unwrap().theta) - best;
+    (regret, took / calls as f64)
+}
+
+/// The measurement behind the default size L of Θ′ (BENCHMARKS.md): mean regret and mean time
+/// per suggestion over 20 seeds for several L, default screening. Run in release:
+/// `cargo test --release --test engine_regret -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn theta_prime_size_sweep() {
+    let best = best_truth();
+    for l in [10, 50, 200, 500, 1000, 2000] {
+        let settings = Settings {
+            theta_prime: l,
+            ..Settings::default()
+        };
+        let seeds = 20;
+        let (mut r, mut t) = (0.0, 0.0);
+        for seed in 0..seeds {
+            let (ri, ti) = run(Strategy::Besd, seed, best, settings);
+            r += ri;
+            t += ti;
+        }
+        println!(
+            "L = {l:5}: mean regret {:.5}, mean suggest {:.1} ms",
+            r / seeds as f64,
+            1e3 * t / seeds as f64
+        );
+    }
 }
 
 #[test]

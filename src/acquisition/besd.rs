@@ -119,47 +119,75 @@ impl<'a> Besd<'a> {
 
     /// GiS at θ for every budget (no cost division).
     pub fn gis_all(&self, theta: &[f64], kg: &mut Kg) -> Vec<f64> {
+        self.gis_batch(std::slice::from_ref(&theta.to_vec()), kg)
+            .remove(0)
+    }
+
+    /// GiS for every budget at each of a batch of θs: their solves and their products with
+    /// K(Θ′, X) share one pass over the factor and over K(Θ′, X).
+    pub fn gis_batch(&self, thetas: &[Vec<f64>], kg: &mut Kg) -> Vec<Vec<f64>> {
         let k = self.post.kernel();
         let s2 = k.signal_variance;
-        let col = self.column(theta);
         let n = self.post.n();
-        let mut a0: Vec<f64> = (0..n).map(|x| s2 * col.m[x] * self.sphi[x][0]).collect();
-        let mut a1: Vec<f64> = (0..n).map(|x| s2 * col.m[x] * self.sphi[x][1]).collect();
-        let (k0, k1) = (a0.clone(), a1.clone());
-        self.post.solve_in_place(&mut a0);
-        self.post.solve_in_place(&mut a1);
-        let (u0, u1) = (a0, a1);
-        let c0 = self.kp_times(&u0);
-        let c1 = self.kp_times(&u1);
-        let q00 = dot(&k0, &u0);
-        let q01 = dot(&k0, &u1);
-        let q11 = dot(&k1, &u1);
-        let kown: Vec<f64> = k0.iter().zip(&k1).map(|(p, q)| p + q).collect();
-        let own_mean = self.post.prior_mean() + dot(&kown, self.post.alpha());
-        let (o0, o1) = (dot(&kown, &u0), dot(&kown, &u1));
+        let cols: Vec<Column> = thetas.iter().map(|t| self.column(t)).collect();
+        // Two right-hand sides per θ: k(X, (θ, τ)) = A0 + t·A1.
+        let rhs: Vec<Vec<f64>> = cols
+            .iter()
+            .flat_map(|c| {
+                (0..2).map(move |q| (0..n).map(|x| s2 * c.m[x] * self.sphi[x][q]).collect())
+            })
+            .collect();
+        let mut u = rhs.clone();
+        self.post.solve_many(&mut u);
+        let mut prod = vec![vec![0.0; self.lines()]; u.len()];
+        if n > 0 {
+            for (i, row) in self.kp.chunks_exact(n).enumerate() {
+                for (p, uc) in prod.iter_mut().zip(&u) {
+                    p[i] = dot(row, uc);
+                }
+            }
+        }
         let mut a = self.a.clone();
         if self.own {
-            a.push(self.sign * own_mean);
+            a.push(0.0);
         }
         let mut b = vec![0.0; a.len()];
-        self.budgets
-            .iter()
-            .map(|bud| {
-                let t = bud.tau / self.tau_max;
-                let phi = [1.0, t];
-                let ws = self.w[0] + self.w[1] * t;
-                let var =
-                    (s2 * k.tau_part(phi, phi) - (q00 + 2.0 * t * q01 + t * t * q11)).max(0.0);
-                let s = (var + bud.noise).sqrt();
-                for i in 0..self.lines() {
-                    b[i] = (s2 * col.mp[i] * ws - (c0[i] + t * c1[i])) / s;
-                }
-                if self.own {
-                    b[self.lines()] = (s2 * ws - (o0 + t * o1)) / s;
-                }
-                kg.value(&a, &b)
-            })
-            .collect()
+        let mut out = Vec::with_capacity(thetas.len());
+        for (t_i, col) in cols.iter().enumerate() {
+            let (k0, k1) = (&rhs[2 * t_i], &rhs[2 * t_i + 1]);
+            let (u0, u1) = (&u[2 * t_i], &u[2 * t_i + 1]);
+            let (c0, c1) = (&prod[2 * t_i], &prod[2 * t_i + 1]);
+            let q00 = dot(k0, u0);
+            let q01 = dot(k0, u1);
+            let q11 = dot(k1, u1);
+            let kown: Vec<f64> = k0.iter().zip(k1).map(|(p, q)| p + q).collect();
+            let (o0, o1) = (dot(&kown, u0), dot(&kown, u1));
+            if self.own {
+                a[self.lines()] =
+                    self.sign * (self.post.prior_mean() + dot(&kown, self.post.alpha()));
+            }
+            let per_budget = self
+                .budgets
+                .iter()
+                .map(|bud| {
+                    let t = bud.tau / self.tau_max;
+                    let phi = [1.0, t];
+                    let ws = self.w[0] + self.w[1] * t;
+                    let var =
+                        (s2 * k.tau_part(phi, phi) - (q00 + 2.0 * t * q01 + t * t * q11)).max(0.0);
+                    let s = (var + bud.noise).sqrt();
+                    for i in 0..self.lines() {
+                        b[i] = (s2 * col.mp[i] * ws - (c0[i] + t * c1[i])) / s;
+                    }
+                    if self.own {
+                        b[self.lines()] = (s2 * ws - (o0 + t * o1)) / s;
+                    }
+                    kg.value(&a, &b)
+                })
+                .collect();
+            out.push(per_budget);
+        }
+        out
     }
 
     /// GiS at (θ, budget) and its gradient in θ.

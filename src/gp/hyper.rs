@@ -16,7 +16,8 @@ use nalgebra::{DMatrix, DVector};
 use rand::Rng;
 
 use super::kernel::{k_and_grad_u, n_params, Hyper, Params};
-use crate::optimize::{minimize, Settings};
+use crate::optimize::{minimize, Minimum, Settings};
+use rayon::prelude::*;
 
 /// The data a fit sees: θ, τ, y and the posted variance v (0 when none) of each point.
 #[derive(Debug, Clone, Default)]
@@ -172,8 +173,11 @@ pub fn neg_log_posterior(
     let d = data.thetas.first().map_or(0, |t| t.len());
     let h = Params::from_u(u);
     let np = n_params(d);
-    let mut g = vec![0.0; d + 4];
+    let p = d + 4;
+    // One pass over the pairs: kernel values, and their u-derivatives kept for the gradient.
+    let mut dk = vec![0.0; n * (n + 1) / 2 * p];
     let mut k = DMatrix::zeros(n, n);
+    let mut at = 0;
     for i in 0..n {
         for j in 0..=i {
             let v = k_and_grad_u(
@@ -183,8 +187,9 @@ pub fn neg_log_posterior(
                 &data.thetas[j],
                 data.taus[j],
                 tau_max,
-                &mut g,
+                &mut dk[at..at + p],
             );
+            at += p;
             k[(i, j)] = v;
             k[(j, i)] = v;
         }
@@ -211,21 +216,14 @@ pub fn neg_log_posterior(
     // The trace term of the gradient needs K⁻¹ itself; it comes from the Cholesky factor.
     let kinv = chol.inverse();
     let mut grad = vec![0.0; np];
+    let mut at = 0;
     for i in 0..n {
         for j in 0..=i {
             let w = (alpha[i] * alpha[j] - kinv[(i, j)]) * if i == j { 0.5 } else { 1.0 };
-            k_and_grad_u(
-                &h,
-                &data.thetas[i],
-                data.taus[i],
-                &data.thetas[j],
-                data.taus[j],
-                tau_max,
-                &mut g,
-            );
-            for p in 0..d + 4 {
-                grad[p] -= w * g[p];
+            for (gq, dq) in grad[..p].iter_mut().zip(&dk[at..at + p]) {
+                *gq -= w * dq;
             }
+            at += p;
         }
         if !floored[i] {
             grad[d + 4] -= 0.5 * (alpha[i] * alpha[i] - kinv[(i, i)]) * h.noise_variance;
@@ -257,17 +255,30 @@ pub fn fit(
         );
     }
     let m = data.mean_y();
-    let best = minimize(
-        |u| neg_log_posterior(u, data, &priors, m, tau_max, jitter),
-        &starts,
-        &priors.lower,
-        &priors.upper,
-        Settings {
-            max_iterations: 60,
-            factr: 1e9,
-            pgtol: 1e-6,
-        },
-    );
+    // The starts run in parallel; the best is taken in start order, so the fit is deterministic.
+    let runs: Vec<Option<Minimum>> = starts
+        .par_iter()
+        .map(|s| {
+            minimize(
+                |u| neg_log_posterior(u, data, &priors, m, tau_max, jitter),
+                std::slice::from_ref(s),
+                &priors.lower,
+                &priors.upper,
+                Settings {
+                    max_iterations: 60,
+                    factr: 1e9,
+                    pgtol: 1e-6,
+                },
+            )
+        })
+        .collect();
+    let best = runs
+        .into_iter()
+        .flatten()
+        .fold(None::<Minimum>, |b, r| match b {
+            Some(b) if b.value <= r.value => Some(b),
+            _ => Some(r),
+        });
     best.map_or_else(|| priors.centre(), |b| Params::from_u(&b.x))
 }
 

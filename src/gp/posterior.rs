@@ -183,6 +183,28 @@ impl Posterior {
         self.backward_in_place(b);
     }
 
+    /// Solves K xᵢ = bᵢ for many right-hand sides at once: each row of L is read once per pass
+    /// for all of them, which at large n turns a memory-bound loop into a cache-resident one.
+    pub fn solve_many(&self, cols: &mut [Vec<f64>]) {
+        let n = self.n();
+        for i in 0..n {
+            let r = self.row(i);
+            for c in cols.iter_mut() {
+                c[i] = (c[i] - dot(&r[..i], &c[..i])) / r[i];
+            }
+        }
+        for j in (0..n).rev() {
+            let r = self.row(j);
+            for c in cols.iter_mut() {
+                c[j] /= r[j];
+                let cj = c[j];
+                for (ci, lji) in c[..j].iter_mut().zip(&r[..j]) {
+                    *ci -= lji * cj;
+                }
+            }
+        }
+    }
+
     /// k(X, (θ, τ)) into `out` (length n).
     pub fn cross(&self, theta: &[f64], tau: f64, out: &mut Vec<f64>) {
         out.clear();
@@ -419,6 +441,24 @@ mod tests {
         assert!(p.jitter() > 0.0);
         let (mean, var) = p.mean_var(&[0.5, 0.5], 10.0);
         assert!((mean - 1.0).abs() < 1e-3 && (0.0..1e-3).contains(&var));
+    }
+
+    #[test]
+    fn many_right_hand_sides_solve_like_one() {
+        let p = build(&kernel(2), 0.0, &data(30, 2, 8));
+        let mut cols: Vec<Vec<f64>> = (0..5)
+            .map(|c| (0..30).map(|i| ((i * c) as f64).sin()).collect())
+            .collect();
+        let want: Vec<Vec<f64>> = cols
+            .iter()
+            .map(|c| {
+                let mut c = c.clone();
+                p.solve_in_place(&mut c);
+                c
+            })
+            .collect();
+        p.solve_many(&mut cols);
+        assert_eq!(cols, want);
     }
 
     #[test]
