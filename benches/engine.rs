@@ -8,7 +8,7 @@
 use std::hint::black_box;
 use std::time::Duration;
 
-use besd::engine::{Engine, Observation, Settings, Trial};
+use besd::engine::{Engine, Observation, Settings, Trial, FIT_RANDOM_STARTS};
 use besd::gp::hyper::{fit, FitData};
 use besd::space::{Goal, Param, Space, Strategy, StudySpec};
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -95,7 +95,14 @@ fn benches(c: &mut Criterion) {
     g.bench_function("refit_n200", |b| {
         b.iter(|| {
             let mut r = Xoshiro256PlusPlus::seed_from_u64(1);
-            black_box(fit(&data, &[9.0; D], 1000.0, 1e-8, 3, &mut r))
+            black_box(fit(
+                &data,
+                &[9.0; D],
+                1000.0,
+                1e-8,
+                FIT_RANDOM_STARTS,
+                &mut r,
+            ))
         })
     });
     let mut e2000 = engine_with(2000);

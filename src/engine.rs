@@ -162,7 +162,7 @@ impl Default for Settings {
 }
 
 /// The default L of Θ′ (see BENCHMARKS.md for the measurement behind it).
-pub const DEFAULT_THETA_PRIME: usize = 500;
+pub const DEFAULT_THETA_PRIME: usize = 200;
 
 /// Observations the model holds at most (the first ones, in order); the rest are kept by the
 /// store but not modelled. A setting of the engine, see [`Settings`].
@@ -613,6 +613,17 @@ impl Engine {
         out
     }
 
+    /// θs screened by BESD: the setting up to n = 500, then shrinking as 1/n (at least 64), since
+    /// each costs O(n²): a suggestion at n = 2000 stays within a few seconds.
+    fn screen_count(&self, n: usize) -> usize {
+        let s = self.settings.screen;
+        if n <= SCREEN_FULL_UP_TO {
+            s
+        } else {
+            (s * SCREEN_FULL_UP_TO / n).max(s.min(64))
+        }
+    }
+
     /// The best (θ, τ) by gain per cost: every budget screened at random θs, the best pairs
     /// refined by L-BFGS-B with the analytic gradient.
     fn best_besd(
@@ -625,7 +636,7 @@ impl Engine {
         let budgets = self.acq_budgets(model, post);
         let besd = Besd::new(post, self.spec.goal.sign(), &prime, true, budgets.clone());
         let (lo, hi) = self.bounds();
-        let cands = uniform_points(&lo, &hi, self.settings.screen, rng);
+        let cands = uniform_points(&lo, &hi, self.screen_count(post.n()), rng);
         let lines = prime.len() + 1;
         let scores: Vec<Vec<f64>> = cands
             .par_chunks(SCREEN_BATCH)
@@ -943,10 +954,12 @@ const BASE_JITTER: f64 = 1e-8;
 /// marginal likelihood costs O(n³) per evaluation, and a few hundred points pin down d + 5
 /// hyperparameters well.
 pub const FIT_CAP: usize = 300;
-const FIT_RANDOM_STARTS: usize = 2;
+/// Random starts besides the prior centre; the two runs go in parallel on two cores.
+pub const FIT_RANDOM_STARTS: usize = 1;
 const PURPOSE_FIT: u64 = 0xF17;
 /// θs screened together (their solves share passes over the Cholesky factor).
 const SCREEN_BATCH: usize = 8;
+const SCREEN_FULL_UP_TO: usize = 500;
 const PURPOSE_SUGGEST: u64 = 0x5E6;
 const PURPOSE_RECOMMEND: u64 = 0x4EC;
 const PURPOSE_GAIN: u64 = 0x6A1;

@@ -367,7 +367,7 @@ mod tests {
                 f[i] + 0.1 * e
             })
             .collect();
-        let h = fit(&data, &[1.0, 1.0], 10.0, 1e-9, 3, &mut rng);
+        let h = fit(&data, &[1.0, 1.0], 10.0, 1e-9, 1, &mut rng);
         for (got, want) in h.length_scales.iter().zip(&truth.length_scales) {
             assert!((got / want - 1.0).abs() < 0.4, "{:?}", h);
         }
