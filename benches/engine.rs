@@ -2,6 +2,7 @@
 //! runs (each θ observed at all three budgets), as the simulated workers produce them.
 //! - one BESD suggestion at n = 200 and n = 2000 (model already fitted),
 //! - one MAP refit at n = 200,
+//! - the posterior factorised from scratch at n = 2000 (a restarted server's first request),
 //! - one recommendation at n = 200 (argmax of the mean; the gain-per-cost figure is cached per n
 //!   and costs one suggestion the first time).
 
@@ -11,7 +12,7 @@ use std::time::Duration;
 use besd::engine::{Engine, Observation, Settings, Trial, FIT_RANDOM_STARTS};
 use besd::gp::hyper::{fit, FitData};
 use besd::space::{Goal, Param, Space, Strategy, StudySpec};
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
@@ -43,26 +44,32 @@ fn score(theta: &[f64], tau: u64, rng: &mut impl Rng) -> f64 {
         + 0.05 * (rng.random::<f64>() - 0.5)
 }
 
-fn engine_with(n: usize) -> Engine {
+/// n observations of checkpointed runs: one run per θ, a result at every budget it passes, as
+/// the simulated workers report them.
+fn observations(n: usize) -> Vec<Observation> {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(n as u64);
-    let mut e = Engine::new(spec()).with_settings(Settings::default());
     let mut theta: Vec<f64> = Vec::new();
-    for i in 0..n {
-        // As the simulated workers report: one run per θ, a result at every budget it passes.
-        if i % 3 == 0 {
-            theta = (0..D).map(|_| rng.random::<f64>() * 9.0).collect();
-        }
-        let theta = theta.clone();
-        let tau = BUDGETS[i % 3];
-        let y = score(&theta, tau, &mut rng);
-        e.observe(Observation {
-            theta,
-            tau,
-            y,
-            y_var: Some(0.001),
-            tag: None,
+    (0..n)
+        .map(|i| {
+            if i % 3 == 0 {
+                theta = (0..D).map(|_| rng.random::<f64>() * 9.0).collect();
+            }
+            let tau = BUDGETS[i % 3];
+            Observation {
+                theta: theta.clone(),
+                tau,
+                y: score(&theta, tau, &mut rng),
+                y_var: Some(0.001),
+                tag: None,
+            }
         })
-        .unwrap();
+        .collect()
+}
+
+fn engine_with(n: usize) -> Engine {
+    let mut e = Engine::new(spec()).with_settings(Settings::default());
+    for o in observations(n) {
+        e.observe(o).unwrap();
     }
     e.model().unwrap();
     e
@@ -109,6 +116,28 @@ fn benches(c: &mut Criterion) {
     g.bench_function("suggest_n2000", |b| {
         b.iter(|| black_box(e2000.suggest(1, &no_trials()).unwrap()))
     });
+    // What a restarted server pays on its first model request: the fit is restored, the
+    // posterior over 2000 observations is factorised from scratch.
+    let fits = e2000.take_new_fits();
+    let history = observations(2000);
+    let fresh = || {
+        let mut e = Engine::new(spec());
+        for o in &history {
+            e.observe(o.clone()).unwrap();
+        }
+        for f in &fits {
+            e.restore_fit(f.clone());
+        }
+        e
+    };
+    g.bench_function("posterior_from_scratch_n2000", |b| {
+        b.iter_batched(
+            fresh,
+            |mut e| black_box(e.model().unwrap()),
+            BatchSize::LargeInput,
+        )
+    });
+
     g.finish();
 }
 
