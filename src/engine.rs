@@ -1384,4 +1384,16 @@ mod tests {
         assert_eq!(r.mean, sums[0]);
         assert_eq!(r.std, None);
     }
+
+    #[test]
+    fn the_model_holds_at_most_cap_observations() {
+        let settings = Settings { cap: 10, ..small() };
+        let mut e = Engine::new(spec(Strategy::Besd, false)).with_settings(settings);
+        feed(&mut e, 10, 3);
+        let before = e.predict(&[(vec![0.4, 1.1], 100)]).unwrap();
+        feed(&mut e, 5, 4);
+        assert_eq!(e.n(), 15);
+        assert_eq!(e.model().unwrap().n, 10);
+        assert_eq!(e.predict(&[(vec![0.4, 1.1], 100)]).unwrap(), before);
+    }
 }
