@@ -13,9 +13,9 @@ use crate::acquisition::besd::{Besd, Budget};
 use crate::acquisition::hyperband::{HbTrial, Hyperband};
 use crate::acquisition::kg::Kg;
 use crate::acquisition::random::RandomSearch;
-use crate::acquisition::recommend::{best_mean, uniform_points, Effort as RecommendEffort};
+use crate::acquisition::recommend::{best_mean, Effort as RecommendEffort};
 use crate::acquisition::{ei, lcb};
-use crate::design::SpaceFilling;
+use crate::design::{latin_hypercube, SpaceFilling};
 use crate::gp::hyper::{self, FitData, Priors};
 use crate::gp::kernel::{normalised_s, Hyper, Kernel};
 use crate::gp::posterior::Posterior;
@@ -433,7 +433,7 @@ impl Engine {
         let observed = self.observed_thetas(post, post.n());
         let best = ei::incumbent(post, tm, sign, &observed);
         let (lo, hi) = self.bounds();
-        let mut cands = uniform_points(&lo, &hi, self.settings.screen, rng);
+        let mut cands = latin_hypercube(self.settings.screen, &lo, &hi, rng);
         cands.extend(observed);
         let (theta, v) = maximize_screened(
             |x| ei::ei(post, x, tm, sign, best),
@@ -453,7 +453,7 @@ impl Engine {
         let tm = tau_max as f64;
         let sign = self.spec.goal.sign();
         let (lo, hi) = self.bounds();
-        let mut cands = uniform_points(&lo, &hi, self.settings.screen, rng);
+        let mut cands = latin_hypercube(self.settings.screen, &lo, &hi, rng);
         cands.extend(self.observed_thetas(post, post.n()));
         let (theta, v) = maximize_screened(
             |x| lcb::lcb(post, x, tm, sign),
@@ -596,13 +596,13 @@ impl Engine {
     }
 
     /// Θ′ without the candidate: the observed and pending θs (all in `post`), the current
-    /// recommendation, and the best L of 2L uniform points by posterior mean at τ_max.
+    /// recommendation, and the best L of a 2L-point Latin hypercube by posterior mean at τ_max.
     fn theta_prime(&self, post: &Posterior, rng: &mut Xoshiro256PlusPlus) -> Vec<Vec<f64>> {
         let (lo, hi) = self.bounds();
         let sign = self.spec.goal.sign();
         let tm = self.spec.space.tau_max() as f64;
         let l = self.settings.theta_prime;
-        let mut pool: Vec<(f64, Vec<f64>)> = uniform_points(&lo, &hi, 2 * l, rng)
+        let mut pool: Vec<(f64, Vec<f64>)> = latin_hypercube(2 * l, &lo, &hi, rng)
             .into_iter()
             .map(|t| (sign * post.mean(&t, tm), t))
             .collect();
@@ -624,7 +624,7 @@ impl Engine {
         }
     }
 
-    /// The best (θ, τ) by gain per cost: every budget screened at random θs, the best pairs
+    /// The best (θ, τ) by gain per cost: every budget screened on a Latin hypercube, the best pairs
     /// refined by L-BFGS-B with the analytic gradient.
     fn best_besd(
         &self,
@@ -636,7 +636,7 @@ impl Engine {
         let budgets = self.acq_budgets(model, post);
         let besd = Besd::new(post, self.spec.goal.sign(), &prime, true, budgets.clone());
         let (lo, hi) = self.bounds();
-        let cands = uniform_points(&lo, &hi, self.screen_count(post.n()), rng);
+        let cands = latin_hypercube(self.screen_count(post.n()), &lo, &hi, rng);
         let lines = prime.len() + 1;
         let scores: Vec<Vec<f64>> = cands
             .par_chunks(SCREEN_BATCH)

@@ -1,8 +1,9 @@
-//! The recommendation θ* = argmax μⁿ(θ, τ_max) (argmin when minimising): random screening plus
-//! the given points (the observed θs), then multi-start L-BFGS-B on the mean.
+//! The recommendation θ* = argmax μⁿ(θ, τ_max) (argmin when minimising): a Latin hypercube plus
+//! the given points (the observed θs) screened, then multi-start L-BFGS-B on the mean.
 
 use rand::Rng;
 
+use crate::design::latin_hypercube;
 use crate::gp::posterior::Posterior;
 use crate::optimize::{maximize_screened, Settings};
 
@@ -34,7 +35,7 @@ pub fn best_mean(
     effort: Effort,
     rng: &mut impl Rng,
 ) -> (Vec<f64>, f64) {
-    let mut cands = uniform_points(lo, hi, effort.screen, rng);
+    let mut cands = latin_hypercube(effort.screen, lo, hi, rng);
     cands.extend(extra.iter().cloned());
     let (theta, v) = maximize_screened(
         |x| sign * post.mean(x, tau_max),
@@ -50,18 +51,6 @@ pub fn best_mean(
     )
     .expect("at least one candidate");
     (theta, sign * v)
-}
-
-/// `count` independent uniform points in the box.
-pub fn uniform_points(lo: &[f64], hi: &[f64], count: usize, rng: &mut impl Rng) -> Vec<Vec<f64>> {
-    (0..count)
-        .map(|_| {
-            lo.iter()
-                .zip(hi)
-                .map(|(l, h)| l + rng.random::<f64>() * (h - l))
-                .collect()
-        })
-        .collect()
 }
 
 #[cfg(test)]
