@@ -1,6 +1,20 @@
 //! The study engine: one per study, used by the server and by the experiment runner alike.
 //! It holds the spec, the history and the model cache, and answers suggest / observe /
-//! recommend / predict / acquisition / model as pure functions of those.
+//! recommend / predict / acquisition / model as pure functions of those (and of the trials
+//! passed to `suggest`).
+//!
+//! The model (DESIGN §3): the first `cap` observations (only those at τ_max for ei / lcb, whose
+//! GP is on θ alone). Below the first refit threshold (n < 5) the hyperparameters sit at their
+//! prior centres; from then on each threshold of n (5, 10, 15, 20, then every 10 %) gets one MAP
+//! fit on the observations up to it, seeded from (seed, n), made once, handed out by
+//! `take_new_fits` and accepted back by `restore_fit`; between thresholds observations are
+//! appended to the Cholesky factor in O(n²), lazily, on the next request that needs the model.
+//!
+//! Suggestions: the initial design first (a Latin hypercube extended by further hypercubes while
+//! results are awaited; not for hyperband, whose first rungs are hypercubes), then the strategy — besd, ei and lcb maximise their acquisition with the
+//! pending trials and the earlier picks of the same call as kriging-believer fantasies;
+//! hyperband and random follow the schedules of `acquisition::{hyperband, random}`, rebuilt from
+//! the trials' tags. Randomness is seeded from (seed, n, trials.len()).
 
 use std::collections::BTreeMap;
 
@@ -1395,5 +1409,41 @@ mod tests {
         assert_eq!(e.n(), 15);
         assert_eq!(e.model().unwrap().n, 10);
         assert_eq!(e.predict(&[(vec![0.4, 1.1], 100)]).unwrap(), before);
+    }
+
+    /// Degenerate histories (one θ over and over, constant y, y_var = 0, huge |y|) still give
+    /// finite answers everywhere: no NaN and no failed factorisation reaches a caller.
+    #[test]
+    fn degenerate_histories_give_finite_answers() {
+        for (y0, spread) in [(3.0, 0.0), (1e12, 0.0), (-1e12, 1e9), (0.0, 1e-300)] {
+            let mut e = Engine::new(spec(Strategy::Besd, false)).with_settings(small());
+            for i in 0..12 {
+                e.observe(Observation {
+                    theta: vec![0.5, 1.0],
+                    tau: [10, 30, 100][i % 3],
+                    y: y0 + spread * (i as f64),
+                    y_var: Some(0.0),
+                    tag: None,
+                })
+                .unwrap();
+            }
+            let m = e.model().unwrap();
+            assert!(
+                m.signal_variance.is_finite() && m.signal_variance > 0.0,
+                "{m:?}"
+            );
+            let s = e.suggest(2, &[]).unwrap();
+            assert!(
+                s.iter().all(|s| s.acquisition.is_some_and(f64::is_finite)),
+                "{s:?}"
+            );
+            let r = e.recommend().unwrap();
+            assert!(
+                r.mean.is_finite() && r.std.is_some_and(f64::is_finite),
+                "{r:?}"
+            );
+            let (mean, var) = e.predict(&[(vec![0.1, 0.2], 10)]).unwrap();
+            assert!(mean[0].is_finite() && var[0].is_finite() && var[0] >= 0.0);
+        }
     }
 }
