@@ -3,14 +3,15 @@
 //! by multi-start L-BFGS-B with the analytic gradient.
 //!
 //! Priors (mean, standard deviation):
-//! - σ² ~ N(c, c/2), c = max(var(y) − λ̂, floor);
+//! - σ² ~ N(c, c/2), c = max(var(y) − λ̂, var(y)/10) (var(y) itself floored at 10⁻⁶(1 + ȳ²));
 //! - ρ_j ~ N(w_j, w_j/2), w_j the width of θ_j's interval;
 //! - l00 ~ N(1, 1), l10 ~ N(0, 1), l11 ~ N(1, 1): weak, centred on S ∝ I, i.e. a correlation
 //!   of about 0.7 between τ → 0 and τ_max;
 //! - λ ~ N(λ̂, 2λ̂), weak; λ̂ = the mean posted y_var (floored at var(y)/100), else var(y)/10.
 //!
 //! The MAP is of the hyperparameters themselves: the log-space coordinates only help the
-//! optimiser, so no Jacobian term enters.
+//! optimiser, so no Jacobian term enters. The box for the optimiser: σ² within 10^±3 of c, ρ_j
+//! within 10^±2 of w_j, l00 and l11 in [10⁻³, 10²], |l10| ≤ 100, λ in [10⁻⁸, 10] · var(y).
 
 use nalgebra::{DMatrix, DVector};
 use rand::Rng;
@@ -126,7 +127,7 @@ impl Priors {
     }
 
     /// −log prior at u, and its gradient in u.
-    fn nlp(&self, u: &[f64], h: &Hyper, grad: &mut [f64]) -> f64 {
+    fn nlp(&self, h: &Hyper, grad: &mut [f64]) -> f64 {
         let d = h.length_scales.len();
         let mut total = 0.0;
         let mut add = |i: usize, p: &Normal, x: f64, dxdu: f64| {
@@ -154,7 +155,6 @@ impl Priors {
             h.noise_variance,
             h.noise_variance,
         );
-        let _ = u;
         total
     }
 }
@@ -229,7 +229,7 @@ pub fn neg_log_posterior(
             grad[d + 4] -= 0.5 * (alpha[i] * alpha[i] - kinv[(i, i)]) * h.noise_variance;
         }
     }
-    let prior = priors.nlp(u, &h, &mut grad);
+    let prior = priors.nlp(&h, &mut grad);
     (nlml + prior, grad)
 }
 
