@@ -7,5 +7,8 @@
 pub mod acquisition;
 pub mod cli;
 pub mod design;
+pub mod engine;
+pub mod gp;
+pub mod optimize;
 pub mod rl;
 pub mod space;

@@ -1,5 +1,9 @@
-//! Acquisition: what to try next.
+//! Acquisition: what to try next, and the recommendation.
 
+pub mod besd;
+pub mod ei;
 pub mod hyperband;
 pub mod kg;
+pub mod lcb;
 pub mod random;
+pub mod recommend;
