@@ -7,3 +7,5 @@
 pub mod cli;
 pub mod engine;
 pub mod space;
+pub mod server;
+pub mod store;

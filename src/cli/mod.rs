@@ -4,6 +4,10 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+pub mod healthcheck;
+pub mod openapi;
+pub mod serve;
+
 /// What a subcommand can fail with: a usage error (exit status 2) or anything else (1).
 #[derive(Debug, thiserror::Error)]
 pub enum CliError {
@@ -31,11 +35,22 @@ pub struct Cli {
 }
 
 #[derive(Debug, Subcommand)]
-pub enum Command {}
+pub enum Command {
+    /// Run the optimisation service (HTTP + SQLite).
+    Serve(serve::ServeArgs),
+    /// Print the OpenAPI document the server serves.
+    Openapi,
+    /// Exit 0 when a server's /healthz answers (for container health checks).
+    Healthcheck(healthcheck::HealthcheckArgs),
+}
 
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
-    let result: Result<(), CliError> = match cli.command {};
+    let result: Result<(), CliError> = match cli.command {
+        Command::Serve(args) => serve::run(args),
+        Command::Openapi => openapi::run(),
+        Command::Healthcheck(args) => healthcheck::run(args),
+    };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(CliError::Usage(message)) => {

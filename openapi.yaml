@@ -1,0 +1,1894 @@
+openapi: 3.1.0
+info:
+  title: besd
+  description: 'Cost-aware multi-fidelity Bayesian optimisation as a service (BESD). Every error is `{"error": {"code", "message"}}`. The bearer token is needed only when the server runs with --token.'
+  license:
+    name: MIT OR Apache-2.0
+    identifier: MIT OR Apache-2.0
+  version: 0.1.0
+paths:
+  /acquisition:
+    post:
+      tags:
+      - model
+      operationId: acquisition
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/AcquisitionRequest'
+        required: true
+      responses:
+        '200':
+          description: acquisition values
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/AcquisitionResponse'
+        '400':
+          description: malformed JSON
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: no such study
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '409':
+          description: 'model_not_ready: no observation yet'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '413':
+          description: body over 1 MiB
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '415':
+          description: not JSON
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: θ outside the box, τ not a budget, too many points
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '500':
+          description: the model computation failed
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '503':
+          description: storage unavailable
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+      security:
+      - {}
+      - bearer: []
+  /healthz:
+    get:
+      tags:
+      - service
+      operationId: healthz
+      responses:
+        '200':
+          description: the server is up (no token needed)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Health'
+  /metrics:
+    get:
+      tags:
+      - service
+      operationId: metrics
+      responses:
+        '200':
+          description: Prometheus text exposition
+          content:
+            text/plain:
+              schema:
+                type: string
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '503':
+          description: storage unavailable
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+      security:
+      - {}
+      - bearer: []
+  /observe:
+    post:
+      tags:
+      - observations
+      operationId: observe
+      parameters:
+      - name: Idempotency-Key
+        in: header
+        description: retry-safe key
+        required: false
+        schema:
+          type:
+          - string
+          - 'null'
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/ObserveRequest'
+        required: true
+      responses:
+        '200':
+          description: stored (or an identical repeat)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ObserveResponse'
+        '400':
+          description: malformed JSON
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: no such study or trial
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '409':
+          description: another result for that budget exists, or the Idempotency-Key is reused or in flight
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '413':
+          description: body over 1 MiB
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '415':
+          description: not JSON
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: invalid observation (θ outside the box, τ not a budget or above the trial's, |y| > 1e12, negative y_var...)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '503':
+          description: storage unavailable
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+      security:
+      - {}
+      - bearer: []
+  /openapi.yaml:
+    get:
+      tags:
+      - service
+      operationId: get_openapi
+      responses:
+        '200':
+          description: this document
+          content:
+            application/yaml:
+              schema:
+                type: string
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+      security:
+      - {}
+      - bearer: []
+  /predict:
+    post:
+      tags:
+      - model
+      operationId: predict
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/PredictRequest'
+        required: true
+      responses:
+        '200':
+          description: posterior of f
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/PredictResponse'
+        '400':
+          description: malformed JSON
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: no such study
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '409':
+          description: 'model_not_ready: no observation yet'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '413':
+          description: body over 1 MiB
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '415':
+          description: not JSON
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: θ outside the box, τ not a budget, too many points
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '500':
+          description: the model computation failed
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '503':
+          description: storage unavailable
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+      security:
+      - {}
+      - bearer: []
+  /recommendation:
+    get:
+      tags:
+      - model
+      operationId: get_recommendation
+      parameters:
+      - name: study
+        in: query
+        required: true
+        schema:
+          type: string
+      responses:
+        '200':
+          description: the design believed best at τ_max
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/RecommendationView'
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: no such study
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '409':
+          description: 'model_not_ready: no observation yet'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: invalid query
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '500':
+          description: the model computation failed
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '503':
+          description: storage unavailable
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+      security:
+      - {}
+      - bearer: []
+  /studies:
+    get:
+      tags:
+      - studies
+      operationId: list_studies
+      responses:
+        '200':
+          description: every study
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/StudyList'
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '503':
+          description: storage unavailable
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+      security:
+      - {}
+      - bearer: []
+    post:
+      tags:
+      - studies
+      operationId: create_study
+      parameters:
+      - name: Idempotency-Key
+        in: header
+        description: retry-safe key
+        required: false
+        schema:
+          type:
+          - string
+          - 'null'
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/CreateStudy'
+        required: true
+      responses:
+        '200':
+          description: an identical study exists
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/StudyView'
+        '201':
+          description: created
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/StudyView'
+        '400':
+          description: malformed JSON
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '409':
+          description: the name exists with another spec, or the Idempotency-Key is reused or in flight
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '413':
+          description: body over 1 MiB
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '415':
+          description: not JSON
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: invalid specification
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '503':
+          description: storage unavailable
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+      security:
+      - {}
+      - bearer: []
+  /studies/{name}:
+    get:
+      tags:
+      - studies
+      operationId: get_study
+      parameters:
+      - name: name
+        in: path
+        description: study name
+        required: true
+        schema:
+          type: string
+      responses:
+        '200':
+          description: the study
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/StudyView'
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: no such study
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '503':
+          description: storage unavailable
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+      security:
+      - {}
+      - bearer: []
+    delete:
+      tags:
+      - studies
+      operationId: delete_study
+      parameters:
+      - name: name
+        in: path
+        description: study name
+        required: true
+        schema:
+          type: string
+      responses:
+        '204':
+          description: the study and its whole history are gone
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: no such study
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '503':
+          description: storage unavailable
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+      security:
+      - {}
+      - bearer: []
+  /studies/{name}/model:
+    get:
+      tags:
+      - model
+      operationId: get_model
+      parameters:
+      - name: name
+        in: path
+        description: study name
+        required: true
+        schema:
+          type: string
+      responses:
+        '200':
+          description: the fitted hyperparameters
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ModelView'
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: no such study
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '409':
+          description: 'model_not_ready: no observation yet'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '500':
+          description: the model computation failed
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '503':
+          description: storage unavailable
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+      security:
+      - {}
+      - bearer: []
+  /studies/{name}/observations:
+    get:
+      tags:
+      - observations
+      operationId: list_observations
+      parameters:
+      - name: name
+        in: path
+        description: study name
+        required: true
+        schema:
+          type: string
+      - name: format
+        in: query
+        description: '`json` (default) or `csv`.'
+        required: false
+        schema:
+          $ref: '#/components/schemas/Format'
+      - name: after
+        in: query
+        description: Only observations with a larger id (pagination).
+        required: false
+        schema:
+          type: integer
+          format: int64
+      - name: limit
+        in: query
+        description: 'At most this many (default: all).'
+        required: false
+        schema:
+          type: integer
+          format: int64
+      responses:
+        '200':
+          description: 'with format=csv: one row per observation, one column per parameter'
+          content:
+            text/csv:
+              schema:
+                type: string
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: no such study
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: invalid query
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '503':
+          description: storage unavailable
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+      security:
+      - {}
+      - bearer: []
+  /studies/{name}/trials:
+    get:
+      tags:
+      - trials
+      operationId: list_trials
+      parameters:
+      - name: name
+        in: path
+        description: study name
+        required: true
+        schema:
+          type: string
+      - name: state
+        in: query
+        description: Only trials in this state.
+        required: false
+        schema:
+          $ref: '#/components/schemas/StateName'
+      - name: after
+        in: query
+        description: Only trials with a larger id (pagination).
+        required: false
+        schema:
+          type: integer
+          format: int64
+      - name: limit
+        in: query
+        description: At most this many (1–10000, default 1000).
+        required: false
+        schema:
+          type: integer
+          format: int64
+      responses:
+        '200':
+          description: trials in id order
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/TrialList'
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: no such study
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: invalid query
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '503':
+          description: storage unavailable
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+      security:
+      - {}
+      - bearer: []
+  /suggest:
+    post:
+      tags:
+      - trials
+      operationId: suggest
+      parameters:
+      - name: Idempotency-Key
+        in: header
+        description: retry-safe key
+        required: false
+        schema:
+          type:
+          - string
+          - 'null'
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/SuggestRequest'
+        required: true
+      responses:
+        '200':
+          description: trials to run
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/SuggestResponse'
+        '400':
+          description: malformed JSON
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: no such study
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '409':
+          description: Idempotency-Key reused with another body or in flight
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '413':
+          description: body over 1 MiB
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '415':
+          description: not JSON
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: invalid request (count outside 1–100, bad name...)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '500':
+          description: the model computation failed
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '503':
+          description: storage unavailable
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+      security:
+      - {}
+      - bearer: []
+  /trials:
+    post:
+      tags:
+      - trials
+      operationId: enqueue_trial
+      parameters:
+      - name: Idempotency-Key
+        in: header
+        description: retry-safe key
+        required: false
+        schema:
+          type:
+          - string
+          - 'null'
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/EnqueueRequest'
+        required: true
+      responses:
+        '201':
+          description: queued
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/TrialView'
+        '400':
+          description: malformed JSON
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: no such study
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '409':
+          description: Idempotency-Key reused with another body or in flight
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '413':
+          description: body over 1 MiB
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '415':
+          description: not JSON
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: θ outside the box or τ not a budget
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '503':
+          description: storage unavailable
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+      security:
+      - {}
+      - bearer: []
+  /trials/{id}/abandon:
+    post:
+      tags:
+      - trials
+      operationId: abandon_trial
+      parameters:
+      - name: id
+        in: path
+        description: trial id
+        required: true
+        schema:
+          type: integer
+          format: int64
+      responses:
+        '200':
+          description: 'abandoned: no longer a fantasy; a late result is still accepted'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/TrialView'
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: no such trial
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '409':
+          description: the trial is already finished or expired
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '503':
+          description: storage unavailable
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+      security:
+      - {}
+      - bearer: []
+  /trials/{id}/fail:
+    post:
+      tags:
+      - trials
+      operationId: fail_trial
+      parameters:
+      - name: id
+        in: path
+        description: trial id
+        required: true
+        schema:
+          type: integer
+          format: int64
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/FailRequest'
+        required: true
+      responses:
+        '200':
+          description: 'failed: no longer a fantasy'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/TrialView'
+        '400':
+          description: malformed JSON
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: no such trial
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '409':
+          description: the trial is already finished or expired
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '413':
+          description: body over 1 MiB
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '415':
+          description: not JSON
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: invalid reason
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '503':
+          description: storage unavailable
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+      security:
+      - {}
+      - bearer: []
+  /trials/{id}/heartbeat:
+    post:
+      tags:
+      - trials
+      operationId: heartbeat_trial
+      parameters:
+      - name: id
+        in: path
+        description: trial id
+        required: true
+        schema:
+          type: integer
+          format: int64
+      responses:
+        '200':
+          description: the lease is extended by its length
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/TrialView'
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: no such trial
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '409':
+          description: the trial has no live lease (finished, expired or queued)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '503':
+          description: storage unavailable
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+      security:
+      - {}
+      - bearer: []
+components:
+  schemas:
+    AcquisitionRequest:
+      type: object
+      required:
+      - study
+      - points
+      properties:
+        discretization:
+          type:
+          - array
+          - 'null'
+          items:
+            type: array
+            items:
+              type: number
+              format: double
+          description: |-
+            Θ′ to use exactly (each θ′ inside the box, evaluated at τ_max); default: the
+            engine's own.
+        points:
+          type: array
+          items:
+            $ref: '#/components/schemas/PointIn'
+          description: Candidates z = (θ, τ), 1 to 10000.
+        study:
+          type: string
+      additionalProperties: false
+    AcquisitionResponse:
+      type: object
+      required:
+      - gis
+      - gis_per_cost
+      properties:
+        gis:
+          type: array
+          items:
+            type: number
+            format: double
+          description: Gain in score GiS(z) of each candidate.
+        gis_per_cost:
+          type: array
+          items:
+            type: number
+            format: double
+          description: GiS(z) / cost(τ).
+    BestObservedView:
+      type: object
+      description: The best observation, at τ_max when there is one there.
+      required:
+      - theta
+      - tau
+      - y
+      properties:
+        tau:
+          type: integer
+          format: int64
+          minimum: 0
+        theta:
+          type: array
+          items:
+            type: number
+            format: double
+        y:
+          type: number
+          format: double
+    BudgetCost:
+      type: object
+      description: What one budget has cost so far.
+      required:
+      - tau
+      - unit_cost
+      - completed_trials
+      - imports
+      - cost
+      properties:
+        completed_trials:
+          type: integer
+          format: int64
+        cost:
+          type: number
+          format: double
+        imports:
+          type: integer
+          format: int64
+        tau:
+          type: integer
+          format: int64
+          minimum: 0
+        unit_cost:
+          type: number
+          format: double
+    CreateStudy:
+      type: object
+      description: POST /studies.
+      required:
+      - name
+      - space
+      - budgets
+      - goal
+      properties:
+        budgets:
+          type: array
+          items:
+            type: integer
+            format: int64
+            minimum: 0
+          description: Strictly increasing positive integers τ₁ < … < τ_max.
+        checkpoints:
+          type:
+          - boolean
+          - 'null'
+          description: One run to τ_max reports every smaller budget it passes (default false).
+        costs:
+          type:
+          - array
+          - 'null'
+          items:
+            type: number
+            format: double
+          description: One positive cost per budget; defaults to the budgets.
+        goal:
+          $ref: '#/components/schemas/GoalName'
+        initial_design:
+          type:
+          - integer
+          - 'null'
+          description: Points of the Latin-hypercube initial design (default 10).
+          minimum: 0
+        lease_seconds:
+          type:
+          - integer
+          - 'null'
+          format: int64
+          description: Default lease of a handed-out trial (default 3600).
+          minimum: 0
+        name:
+          type: string
+          description: '`[A-Za-z0-9._-]{1,64}`, not `.` or `..`.'
+        seed:
+          type:
+          - integer
+          - 'null'
+          format: int64
+          description: Default 0, so identical creates match.
+          minimum: 0
+        space:
+          type: array
+          items:
+            $ref: '#/components/schemas/ParamSpec'
+        strategy:
+          oneOf:
+          - type: 'null'
+          - $ref: '#/components/schemas/StrategyName'
+        task:
+          oneOf:
+          - type: 'null'
+          - $ref: '#/components/schemas/TaskName'
+      additionalProperties: false
+    EnqueueRequest:
+      type: object
+      description: 'POST /trials: a trial the user chose; the next /suggest hands it out first.'
+      required:
+      - study
+      - theta
+      - tau
+      properties:
+        study:
+          type: string
+        tau:
+          type: integer
+          format: int64
+          minimum: 0
+        theta:
+          type: array
+          items:
+            type: number
+            format: double
+      additionalProperties: false
+    ErrorBody:
+      type: object
+      description: The body of every error answer.
+      required:
+      - error
+      properties:
+        error:
+          $ref: '#/components/schemas/ErrorDetail'
+    ErrorDetail:
+      type: object
+      required:
+      - code
+      - message
+      properties:
+        code:
+          type: string
+          description: A stable snake_case identifier, e.g. `invalid_theta`, `study_not_found`.
+        message:
+          type: string
+          description: What went wrong and why, for a person.
+    FailRequest:
+      type: object
+      properties:
+        reason:
+          type:
+          - string
+          - 'null'
+          description: Why the run failed (at most 2000 characters).
+      additionalProperties: false
+    GoalName:
+      type: string
+      enum:
+      - minimize
+      - maximize
+    Health:
+      type: object
+      required:
+      - status
+      properties:
+        status:
+          type: string
+          description: Always "ok" when the server answers.
+    ModelView:
+      type: object
+      description: 'The fitted model, in the terms of DESIGN §3: enough to recompute the posterior.'
+      required:
+      - prior_mean
+      - signal_variance
+      - length_scales
+      - tau_covariance
+      - tau_scale
+      - noise_variance
+      - jitter
+      - n
+      properties:
+        fitted_at:
+          type:
+          - string
+          - 'null'
+          description: RFC 3339 time of the fit in use; null before the first fit is stored.
+        jitter:
+          type: number
+          format: double
+        length_scales:
+          type: array
+          items:
+            type: number
+            format: double
+          description: ρ_j in θ's units.
+        n:
+          type: integer
+          description: Observations in the fit.
+          minimum: 0
+        noise_variance:
+          type: number
+          format: double
+          description: λ.
+        prior_mean:
+          type: number
+          format: double
+          description: m, the constant prior mean.
+        signal_variance:
+          type: number
+          format: double
+          description: σ², the prior variance of f at τ_max.
+        tau_covariance:
+          type: array
+          items:
+            type: array
+            items:
+              type: number
+              format: double
+          description: S (2×2), normalised so that φ(τ_max)ᵀ S φ(τ_max) = 1.
+        tau_scale:
+          type: number
+          format: double
+          description: τ_max.
+    ObservationList:
+      type: object
+      required:
+      - observations
+      properties:
+        observations:
+          type: array
+          items:
+            $ref: '#/components/schemas/ObservationView'
+    ObservationView:
+      type: object
+      required:
+      - id
+      - theta
+      - tau
+      - y
+      - created_at
+      properties:
+        created_at:
+          type: string
+          description: RFC 3339.
+        id:
+          type: integer
+          format: int64
+        tau:
+          type: integer
+          format: int64
+          minimum: 0
+        theta:
+          type: array
+          items:
+            type: number
+            format: double
+        trial:
+          type:
+          - integer
+          - 'null'
+          format: int64
+          description: The trial it answers; null for an import.
+        y:
+          type: number
+          format: double
+        y_var:
+          type:
+          - number
+          - 'null'
+          format: double
+    ObserveRequest:
+      type: object
+      description: |-
+        POST /observe, in one of three forms: `{study, trial, y, y_var?}` (the trial's budget,
+        or `tau` for a smaller one it passed), `{study, trial, results: [{tau, y, y_var?}]}`, or
+        without a trial `{study, theta, tau, y, y_var?}` (an import: always a new replicate).
+      required:
+      - study
+      properties:
+        results:
+          type:
+          - array
+          - 'null'
+          items:
+            $ref: '#/components/schemas/ResultItem'
+        study:
+          type: string
+        tau:
+          type:
+          - integer
+          - 'null'
+          format: int64
+          minimum: 0
+        theta:
+          type:
+          - array
+          - 'null'
+          items:
+            type: number
+            format: double
+        trial:
+          type:
+          - integer
+          - 'null'
+          format: int64
+        y:
+          type:
+          - number
+          - 'null'
+          format: double
+        y_var:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: Within-environment variance of y (≥ 0).
+      additionalProperties: false
+    ObserveResponse:
+      type: object
+      required:
+      - observations
+      - n
+      properties:
+        n:
+          type: integer
+          format: int64
+          description: Observations of the study when they were stored.
+        observations:
+          type: array
+          items:
+            type: integer
+            format: int64
+          description: The ids of the observations this post stands for.
+    ParamSpec:
+      type: object
+      description: One coordinate of the box Θ.
+      required:
+      - name
+      - low
+      - high
+      properties:
+        high:
+          type: number
+          format: double
+        low:
+          type: number
+          format: double
+        name:
+          type: string
+      additionalProperties: false
+    PointIn:
+      type: object
+      description: A point (θ, τ) of the study.
+      required:
+      - theta
+      - tau
+      properties:
+        tau:
+          type: integer
+          format: int64
+          minimum: 0
+        theta:
+          type: array
+          items:
+            type: number
+            format: double
+      additionalProperties: false
+    PredictRequest:
+      type: object
+      required:
+      - study
+      - points
+      properties:
+        points:
+          type: array
+          items:
+            $ref: '#/components/schemas/PointIn'
+          description: 1 to 10000 points.
+        study:
+          type: string
+      additionalProperties: false
+    PredictResponse:
+      type: object
+      required:
+      - mean
+      - variance
+      properties:
+        mean:
+          type: array
+          items:
+            type: number
+            format: double
+          description: Posterior mean of f at each point (no noise, no fantasies).
+        variance:
+          type: array
+          items:
+            type: number
+            format: double
+          description: Posterior variance of f at each point.
+    RecommendationView:
+      type: object
+      required:
+      - theta
+      - mean
+      - tau
+      - n
+      - cumulative_cost
+      properties:
+        best_gain_per_cost:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: |-
+            The largest gain in score per unit cost one more experiment can bring (besd): a
+            stopping signal. Null for the other strategies.
+        best_observed:
+          oneOf:
+          - type: 'null'
+          - $ref: '#/components/schemas/BestObservedView'
+        cumulative_cost:
+          type: number
+          format: double
+          description: Total cost spent so far.
+        mean:
+          type: number
+          format: double
+          description: Posterior mean of f(θ*, τ_max) (the observed mean for hyperband and random).
+        n:
+          type: integer
+          description: Observations in the model.
+          minimum: 0
+        std:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: Posterior standard deviation there; null for hyperband and random.
+        tau:
+          type: integer
+          format: int64
+          description: τ_max.
+          minimum: 0
+        theta:
+          type: array
+          items:
+            type: number
+            format: double
+          description: θ* = argmax (argmin when minimising) of the posterior mean at τ_max.
+    ResultItem:
+      type: object
+      description: The score reached at one budget.
+      required:
+      - tau
+      - y
+      properties:
+        tau:
+          type: integer
+          format: int64
+          minimum: 0
+        y:
+          type: number
+          format: double
+        y_var:
+          type:
+          - number
+          - 'null'
+          format: double
+      additionalProperties: false
+    StateName:
+      type: string
+      enum:
+      - queued
+      - pending
+      - complete
+      - abandoned
+      - failed
+      - expired
+    StrategyName:
+      type: string
+      enum:
+      - besd
+      - ei
+      - lcb
+      - hyperband
+      - random
+    StudyConfig:
+      type: object
+      description: A study's specification with every default filled in (what identical creates compare).
+      required:
+      - name
+      - space
+      - budgets
+      - costs
+      - goal
+      - strategy
+      - initial_design
+      - seed
+      - lease_seconds
+      - checkpoints
+      properties:
+        budgets:
+          type: array
+          items:
+            type: integer
+            format: int64
+            minimum: 0
+        checkpoints:
+          type: boolean
+        costs:
+          type: array
+          items:
+            type: number
+            format: double
+        goal:
+          $ref: '#/components/schemas/GoalName'
+        initial_design:
+          type: integer
+          minimum: 0
+        lease_seconds:
+          type: integer
+          format: int64
+          minimum: 0
+        name:
+          type: string
+        seed:
+          type: integer
+          format: int64
+          minimum: 0
+        space:
+          type: array
+          items:
+            $ref: '#/components/schemas/ParamSpec'
+        strategy:
+          $ref: '#/components/schemas/StrategyName'
+        task:
+          oneOf:
+          - type: 'null'
+          - $ref: '#/components/schemas/TaskName'
+    StudyList:
+      type: object
+      required:
+      - studies
+      properties:
+        studies:
+          type: array
+          items:
+            $ref: '#/components/schemas/StudyView'
+    StudyView:
+      allOf:
+      - $ref: '#/components/schemas/StudyConfig'
+      - type: object
+        required:
+        - created_at
+        - n_observations
+        - trials
+        - cumulative_cost
+        - cost_by_budget
+        properties:
+          cost_by_budget:
+            type: array
+            items:
+              $ref: '#/components/schemas/BudgetCost'
+          created_at:
+            type: string
+            description: RFC 3339.
+          cumulative_cost:
+            type: number
+            format: double
+            description: Total cost over every budget.
+          n_observations:
+            type: integer
+            format: int64
+          trials:
+            $ref: '#/components/schemas/TrialCounts'
+      description: 'A study: its specification, its trials by state and what it has cost.'
+    SuggestRequest:
+      type: object
+      description: POST /suggest.
+      required:
+      - study
+      properties:
+        count:
+          type:
+          - integer
+          - 'null'
+          format: int64
+          description: How many trials (1–100, default 1).
+          minimum: 0
+        lease_seconds:
+          type:
+          - integer
+          - 'null'
+          format: int64
+          description: This call's lease instead of the study's.
+          minimum: 0
+        study:
+          type: string
+        worker:
+          type:
+          - string
+          - 'null'
+          description: 'Who runs the trials: a worker that holds live trials gets those back first.'
+      additionalProperties: false
+    SuggestResponse:
+      type: object
+      required:
+      - trials
+      properties:
+        trials:
+          type: array
+          items:
+            $ref: '#/components/schemas/SuggestedTrial'
+    SuggestedTrial:
+      type: object
+      description: 'A trial to run: θ for budget τ, until the lease expires (heartbeat to extend it).'
+      required:
+      - trial
+      - theta
+      - tau
+      - lease_expires_at
+      - phase
+      properties:
+        acquisition:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: The acquisition value of the trial (gain per cost for besd); absent when none.
+        lease_expires_at:
+          type: string
+          description: RFC 3339.
+        phase:
+          type: string
+          description: |-
+            "initial" (space-filling design), "model" (chosen by the acquisition) or "user"
+            (enqueued with POST /trials).
+        tau:
+          type: integer
+          format: int64
+          minimum: 0
+        theta:
+          type: array
+          items:
+            type: number
+            format: double
+        trial:
+          type: integer
+          format: int64
+    TaskName:
+      type: string
+      description: A simulated task the study optimises (DESIGN §5), for `besd worker` and pictures.
+      enum:
+      - gw10
+      - gw20
+      - key
+      - mc
+    TrialCounts:
+      type: object
+      description: Trials by state.
+      required:
+      - queued
+      - pending
+      - complete
+      - abandoned
+      - failed
+      - expired
+      properties:
+        abandoned:
+          type: integer
+          format: int64
+        complete:
+          type: integer
+          format: int64
+        expired:
+          type: integer
+          format: int64
+        failed:
+          type: integer
+          format: int64
+        pending:
+          type: integer
+          format: int64
+        queued:
+          type: integer
+          format: int64
+    TrialList:
+      type: object
+      required:
+      - trials
+      properties:
+        trials:
+          type: array
+          items:
+            $ref: '#/components/schemas/TrialView'
+    TrialResult:
+      type: object
+      description: One result a trial reported.
+      required:
+      - observation
+      - tau
+      - y
+      properties:
+        observation:
+          type: integer
+          format: int64
+        tau:
+          type: integer
+          format: int64
+          minimum: 0
+        y:
+          type: number
+          format: double
+        y_var:
+          type:
+          - number
+          - 'null'
+          format: double
+    TrialView:
+      type: object
+      required:
+      - trial
+      - study
+      - theta
+      - tau
+      - state
+      - phase
+      - created_at
+      - updated_at
+      - results
+      properties:
+        acquisition:
+          type:
+          - number
+          - 'null'
+          format: double
+        created_at:
+          type: string
+        lease_expires_at:
+          type:
+          - string
+          - 'null'
+          description: RFC 3339; null unless handed out and not finished.
+        phase:
+          type: string
+          description: '"initial", "model" or "user".'
+        reason:
+          type:
+          - string
+          - 'null'
+        results:
+          type: array
+          items:
+            $ref: '#/components/schemas/TrialResult'
+        state:
+          $ref: '#/components/schemas/StateName'
+        study:
+          type: string
+        tau:
+          type: integer
+          format: int64
+          minimum: 0
+        theta:
+          type: array
+          items:
+            type: number
+            format: double
+        trial:
+          type: integer
+          format: int64
+        updated_at:
+          type: string
+        worker:
+          type:
+          - string
+          - 'null'
+  securitySchemes:
+    bearer:
+      type: http
+      scheme: bearer
+tags:
+- name: studies
+  description: create, inspect and delete studies
+- name: trials
+  description: suggestions, leases and user-chosen trials
+- name: observations
+  description: results and the history
+- name: model
+  description: what the model believes
+- name: service
+  description: health, metrics, this document

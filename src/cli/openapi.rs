@@ -1,0 +1,8 @@
+//! `besd openapi`: prints the OpenAPI document the server serves at /openapi.yaml.
+
+use super::CliError;
+
+pub fn run() -> Result<(), CliError> {
+    print!("{}", crate::server::openapi::yaml());
+    Ok(())
+}

@@ -1,0 +1,92 @@
+//! `besd serve`: the optimisation service on SQLite.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clap::{Args, ValueEnum};
+
+use super::CliError;
+use crate::server::{self, App};
+use crate::store::Store;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum LogFormat {
+    Text,
+    Json,
+}
+
+#[derive(Debug, Args)]
+pub struct ServeArgs {
+    /// Address to listen on.
+    #[arg(long, env = "BESD_ADDR", default_value = "127.0.0.1:8080")]
+    pub addr: String,
+    /// SQLite database file (created if missing).
+    #[arg(long, env = "BESD_DB", default_value = "besd.db")]
+    pub db: PathBuf,
+    /// Require `Authorization: Bearer <token>` on every route but /healthz.
+    #[arg(long, env = "BESD_TOKEN", hide_env_values = true)]
+    pub token: Option<String>,
+    /// Request logs as human text or as JSON lines.
+    #[arg(long, env = "BESD_LOG_FORMAT", value_enum, default_value = "text")]
+    pub log_format: LogFormat,
+}
+
+fn init_logs(format: LogFormat) {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,sqlx=warn"));
+    let builder = tracing_subscriber::fmt().with_env_filter(filter);
+    let _ = match format {
+        LogFormat::Text => builder.try_init(),
+        LogFormat::Json => builder.json().try_init(),
+    };
+}
+
+/// Resolves on SIGINT (Ctrl-C) or SIGTERM.
+async fn shutdown_signal() {
+    let interrupt = async {
+        let _ = tokio::signal::ctrl_c().await;
+    };
+    #[cfg(unix)]
+    let terminate = async {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut s) => {
+                s.recv().await;
+            }
+            Err(_) => std::future::pending().await,
+        }
+    };
+    #[cfg(not(unix))]
+    let terminate = std::future::pending::<()>();
+    tokio::select! {
+        () = interrupt => {},
+        () = terminate => {},
+    }
+    tracing::info!("shutting down: finishing requests and queued writes");
+}
+
+pub fn run(args: ServeArgs) -> Result<(), CliError> {
+    if args.token.as_deref() == Some("") {
+        return Err(CliError::usage("--token must not be empty"));
+    }
+    init_logs(args.log_format);
+    let runtime = tokio::runtime::Runtime::new().context("cannot start the async runtime")?;
+    runtime.block_on(async {
+        let store = Store::open(&args.db)
+            .await
+            .with_context(|| format!("cannot open the database {}", args.db.display()))?;
+        let listener = tokio::net::TcpListener::bind(&args.addr)
+            .await
+            .with_context(|| format!("cannot listen on {}", args.addr))?;
+        tracing::info!(
+            addr = %listener.local_addr().context("no local address")?,
+            db = %args.db.display(),
+            auth = args.token.is_some(),
+            "besd is serving"
+        );
+        let app = App::new(store, args.token.as_deref());
+        server::run(listener, app, shutdown_signal())
+            .await
+            .context("the server stopped with an error")?;
+        Ok::<(), CliError>(())
+    })
+}

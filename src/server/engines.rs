@@ -1,0 +1,133 @@
+//! One engine per study, kept in memory and rebuilt from the database on first use after a
+//! start: observations replayed in id order, then the persisted fits restored, so a restarted
+//! server answers exactly as the old one would. Holding a study's lock serialises its model
+//! work (so concurrent /suggest calls see each other's trials); observes never take it and
+//! other studies have their own.
+
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
+
+use tokio::sync::{Mutex as AsyncMutex, OwnedMutexGuard};
+
+use super::error::AppError;
+use super::studies::Study;
+use crate::engine::{Engine, EngineError, Fit, Observation};
+use crate::store::Store;
+
+#[derive(Default)]
+struct Slot {
+    engine: Option<Engine>,
+    /// The id of the last observation the engine has seen.
+    seen: i64,
+}
+
+#[derive(Default)]
+pub struct Engines {
+    slots: Mutex<HashMap<i64, Arc<AsyncMutex<Slot>>>>,
+}
+
+/// Exclusive use of one study's engine.
+pub struct EngineGuard {
+    slot: OwnedMutexGuard<Slot>,
+    study: Arc<Study>,
+    store: Store,
+}
+
+/// Observations are read from the store in pages of this many.
+const PAGE: i64 = 10_000;
+
+impl Engines {
+    pub async fn lock(&self, study: &Arc<Study>, store: &Store) -> EngineGuard {
+        let slot = {
+            let mut slots = self.slots.lock().expect("engine map poisoned");
+            slots.entry(study.id).or_default().clone()
+        };
+        EngineGuard {
+            slot: slot.lock_owned().await,
+            study: study.clone(),
+            store: store.clone(),
+        }
+    }
+
+    pub fn forget(&self, study_id: i64) {
+        self.slots
+            .lock()
+            .expect("engine map poisoned")
+            .remove(&study_id);
+    }
+}
+
+impl EngineGuard {
+    /// Brings the engine up to date with the database: built on first use, then fed the
+    /// observations stored since.
+    async fn sync(&mut self) -> Result<(), AppError> {
+        let slot = &mut *self.slot;
+        let fresh = slot.engine.is_none();
+        if fresh {
+            slot.engine = Some(Engine::new(self.study.spec.clone()));
+            slot.seen = 0;
+        }
+        loop {
+            let page = self
+                .store
+                .observations(self.study.id, Some(slot.seen), PAGE)
+                .await?;
+            let engine = slot.engine.as_mut().expect("engine was just built");
+            for row in &page {
+                let obs = Observation {
+                    theta: row.theta.clone(),
+                    tau: row.tau,
+                    y: row.y,
+                    y_var: row.y_var,
+                    tag: row.tag.clone(),
+                };
+                if let Err(error) = engine.observe(obs) {
+                    tracing::warn!(id = row.id, %error, "stored observation refused by the engine");
+                }
+                slot.seen = row.id;
+            }
+            if (page.len() as i64) < PAGE {
+                break;
+            }
+        }
+        if fresh {
+            let engine = slot.engine.as_mut().expect("engine was just built");
+            for row in self.store.fits(self.study.id).await? {
+                match serde_json::from_str::<Fit>(&row.fit) {
+                    Ok(fit) => engine.restore_fit(fit),
+                    Err(error) => tracing::warn!(id = row.id, %error, "unreadable stored fit"),
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Runs CPU work on the engine off the async runtime, then persists the fits it made.
+    pub async fn run<R, F>(&mut self, work: F) -> Result<R, AppError>
+    where
+        R: Send + 'static,
+        F: FnOnce(&mut Engine) -> Result<R, EngineError> + Send + 'static,
+    {
+        self.sync().await?;
+        let mut engine = self.slot.engine.take().expect("synced");
+        let joined = tokio::task::spawn_blocking(move || {
+            let result = work(&mut engine);
+            let fits = engine.take_new_fits();
+            (engine, result, fits)
+        })
+        .await;
+        // A panic loses the engine; the next request rebuilds it from the database.
+        let (engine, result, fits) = joined.map_err(|e| {
+            AppError::internal(format!("the model computation failed: {e}"))
+        })?;
+        self.slot.engine = Some(engine);
+        if !fits.is_empty() {
+            let fits = fits
+                .iter()
+                .map(|f| serde_json::to_string(f).expect("fits serialise"))
+                .collect();
+            self.store.insert_fits(self.study.id, fits).await?;
+        }
+        Ok(result?)
+    }
+}

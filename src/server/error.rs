@@ -1,0 +1,149 @@
+//! The one error type of the HTTP layer. Every failure, axum's own rejections included,
+//! leaves as `{"error": {"code", "message"}}` with its status.
+
+use axum::extract::rejection::{PathRejection, QueryRejection};
+use axum::http::{header, StatusCode};
+use axum::response::{IntoResponse, Response};
+use axum::Json;
+use serde::Serialize;
+use utoipa::ToSchema;
+
+use crate::engine::EngineError;
+use crate::space::SpecError;
+use crate::store::StoreError;
+
+#[derive(Debug, Clone)]
+pub struct AppError {
+    pub status: StatusCode,
+    pub code: &'static str,
+    pub message: String,
+}
+
+/// The body of every error answer.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct ErrorBody {
+    pub error: ErrorDetail,
+}
+
+#[derive(Debug, Serialize, ToSchema)]
+pub struct ErrorDetail {
+    /// A stable snake_case identifier, e.g. `invalid_theta`, `study_not_found`.
+    pub code: String,
+    /// What went wrong and why, for a person.
+    pub message: String,
+}
+
+impl AppError {
+    pub fn new(status: StatusCode, code: &'static str, message: impl Into<String>) -> Self {
+        AppError {
+            status,
+            code,
+            message: message.into(),
+        }
+    }
+
+    pub fn bad_request(code: &'static str, message: impl Into<String>) -> Self {
+        Self::new(StatusCode::BAD_REQUEST, code, message)
+    }
+
+    pub fn not_found(code: &'static str, message: impl Into<String>) -> Self {
+        Self::new(StatusCode::NOT_FOUND, code, message)
+    }
+
+    pub fn conflict(code: &'static str, message: impl Into<String>) -> Self {
+        Self::new(StatusCode::CONFLICT, code, message)
+    }
+
+    pub fn invalid(code: &'static str, message: impl Into<String>) -> Self {
+        Self::new(StatusCode::UNPROCESSABLE_ENTITY, code, message)
+    }
+
+    pub fn internal(message: impl Into<String>) -> Self {
+        Self::new(StatusCode::INTERNAL_SERVER_ERROR, "internal", message)
+    }
+}
+
+impl From<StoreError> for AppError {
+    fn from(error: StoreError) -> Self {
+        match error {
+            StoreError::NotFound { code, message } => AppError::not_found(code, message),
+            StoreError::Conflict { code, message } => AppError::conflict(code, message),
+            StoreError::Invalid { code, message } => AppError::invalid(code, message),
+            StoreError::Unavailable(reason) => AppError::new(
+                StatusCode::SERVICE_UNAVAILABLE,
+                "storage_unavailable",
+                format!("the database cannot store or read right now ({reason}); retry later"),
+            ),
+        }
+    }
+}
+
+impl From<SpecError> for AppError {
+    fn from(error: SpecError) -> Self {
+        let code = match error {
+            SpecError::ThetaLength { .. } | SpecError::ThetaOutside { .. } => "invalid_theta",
+            SpecError::UnknownBudget(..) => "invalid_tau",
+            _ => "invalid_spec",
+        };
+        AppError::invalid(code, error.to_string())
+    }
+}
+
+impl From<EngineError> for AppError {
+    fn from(error: EngineError) -> Self {
+        match error {
+            EngineError::NotReady => AppError::conflict(
+                "model_not_ready",
+                "the study has no observation yet: post one to /observe first",
+            ),
+            EngineError::Invalid(spec) => spec.into(),
+        }
+    }
+}
+
+impl From<PathRejection> for AppError {
+    fn from(rejection: PathRejection) -> Self {
+        AppError::not_found("not_found", format!("no such resource: {}", rejection.body_text()))
+    }
+}
+
+impl From<QueryRejection> for AppError {
+    fn from(rejection: QueryRejection) -> Self {
+        AppError::invalid("invalid_query", rejection.body_text())
+    }
+}
+
+impl IntoResponse for AppError {
+    fn into_response(self) -> Response {
+        if self.status.is_server_error() {
+            tracing::error!(code = self.code, message = %self.message, "request failed");
+        }
+        let body = ErrorBody {
+            error: ErrorDetail {
+                code: self.code.to_string(),
+                message: self.message,
+            },
+        };
+        let mut response = (self.status, Json(body)).into_response();
+        if self.status == StatusCode::UNAUTHORIZED {
+            response
+                .headers_mut()
+                .insert(header::WWW_AUTHENTICATE, "Bearer".parse().expect("static"));
+        }
+        response
+    }
+}
+
+/// Unknown route.
+pub async fn no_route(method: axum::http::Method, uri: axum::http::Uri) -> AppError {
+    AppError::not_found("route_not_found", format!("no route {method} {}", uri.path()))
+}
+
+/// Known route, wrong method (axum adds the Allow header).
+pub async fn wrong_method(method: axum::http::Method, uri: axum::http::Uri) -> AppError {
+    AppError::new(
+        StatusCode::METHOD_NOT_ALLOWED,
+        "method_not_allowed",
+        format!("{} does not accept {method}", uri.path()),
+    )
+}

@@ -1,0 +1,84 @@
+//! Request extractors whose rejections are `AppError`s: a JSON body (kept also as parsed
+//! JSON, which Idempotency-Key compares), and path and query parameters.
+
+use axum::extract::{FromRequest, FromRequestParts, Request};
+use axum::http::header;
+use serde::de::DeserializeOwned;
+use serde_json::Value;
+
+use super::error::AppError;
+
+/// Request bodies above this are refused with 413.
+pub const MAX_BODY: usize = 1 << 20;
+
+/// A JSON body parsed into `T`, and the JSON value it came from.
+pub struct JsonBody<T> {
+    pub value: T,
+    pub raw: Value,
+}
+
+fn is_json(content_type: &str) -> bool {
+    let essence = content_type.split(';').next().unwrap_or("").trim();
+    let essence = essence.to_ascii_lowercase();
+    essence == "application/json" || (essence.starts_with("application/") && essence.ends_with("+json"))
+}
+
+impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for JsonBody<T> {
+    type Rejection = AppError;
+
+    async fn from_request(req: Request, _state: &S) -> Result<Self, AppError> {
+        let content_type = req
+            .headers()
+            .get(header::CONTENT_TYPE)
+            .and_then(|v| v.to_str().ok())
+            .unwrap_or("");
+        if !is_json(content_type) {
+            return Err(AppError::new(
+                axum::http::StatusCode::UNSUPPORTED_MEDIA_TYPE,
+                "unsupported_media_type",
+                "the body must be JSON, sent with Content-Type: application/json",
+            ));
+        }
+        let bytes = axum::body::to_bytes(req.into_body(), MAX_BODY)
+            .await
+            .map_err(|error| {
+                let too_large = std::error::Error::source(&error)
+                    .is_some_and(|e| e.is::<http_body_util::LengthLimitError>());
+                if too_large {
+                    AppError::new(
+                        axum::http::StatusCode::PAYLOAD_TOO_LARGE,
+                        "payload_too_large",
+                        format!("the body exceeds {MAX_BODY} bytes"),
+                    )
+                } else {
+                    AppError::bad_request("unreadable_body", format!("cannot read the body: {error}"))
+                }
+            })?;
+        let raw: Value = serde_json::from_slice(&bytes).map_err(|e| {
+            AppError::bad_request(
+                "malformed_json",
+                format!("the body is not valid JSON (NaN and Infinity are not JSON): {e}"),
+            )
+        })?;
+        let value = serde_path_to_error::deserialize(&raw).map_err(|e| {
+            let path = e.path().to_string();
+            let inner = e.into_inner();
+            if path == "." {
+                AppError::invalid("invalid_request", inner.to_string())
+            } else {
+                AppError::invalid("invalid_request", format!("{path}: {inner}"))
+            }
+        })?;
+        Ok(JsonBody { value, raw })
+    }
+}
+
+/// Path parameters; a value that does not parse names no resource (404).
+#[derive(FromRequestParts)]
+#[from_request(via(axum::extract::Path), rejection(AppError))]
+pub struct Path<T>(pub T);
+
+/// Query parameters; an unknown or ill-typed one is 422.
+#[derive(FromRequestParts)]
+#[from_request(via(axum::extract::Query), rejection(AppError))]
+pub struct Query<T>(pub T);

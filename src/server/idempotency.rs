@@ -1,0 +1,137 @@
+//! The Idempotency-Key header: a retry with the same key and body answers the first answer
+//! and changes nothing; the same key with another body, or while the first request still
+//! runs, is 409. The store keeps answers in the effect's own transaction.
+
+use std::collections::HashSet;
+use std::sync::Mutex;
+
+use axum::http::{header, HeaderMap, HeaderValue};
+use axum::response::{IntoResponse, Response};
+use serde::Serialize;
+use serde_json::Value;
+
+use super::error::AppError;
+use super::App;
+use crate::store::{Answer, Idem, IdemKey, Written};
+
+pub const HEADER: &str = "idempotency-key";
+
+/// Keys whose first request is still running.
+#[derive(Default)]
+pub struct InFlight(Mutex<HashSet<(&'static str, String)>>);
+
+/// A claimed key: released when the request ends, whatever happens to it.
+pub struct Claim {
+    key: IdemKey,
+    inflight: App,
+}
+
+impl Drop for Claim {
+    fn drop(&mut self) {
+        let mut set = self.inflight.inflight.0.lock().expect("in-flight set poisoned");
+        set.remove(&(self.key.route, self.key.key.clone()));
+    }
+}
+
+pub enum Begin {
+    /// No key: nothing to deduplicate.
+    None,
+    /// The key already has an answer.
+    Replay(Response),
+    Claimed(Claim),
+}
+
+impl Begin {
+    /// The key and how to render the answer to store with the effect.
+    pub fn idem<T>(
+        &self,
+        render: impl FnOnce(&T) -> Answer + Send + Sync + 'static,
+    ) -> Option<Idem<T>> {
+        match self {
+            Begin::Claimed(claim) => Some(Idem {
+                key: claim.key.clone(),
+                render: Box::new(render),
+            }),
+            _ => None,
+        }
+    }
+}
+
+fn parse_key(headers: &HeaderMap) -> Result<Option<String>, AppError> {
+    let Some(value) = headers.get(HEADER) else {
+        return Ok(None);
+    };
+    match value.to_str() {
+        Ok(key) if (1..=255).contains(&key.len()) && key.bytes().all(|b| b.is_ascii_graphic()) => {
+            Ok(Some(key.to_string()))
+        }
+        _ => Err(AppError::invalid(
+            "invalid_idempotency_key",
+            "Idempotency-Key must be 1 to 255 visible ASCII characters",
+        )),
+    }
+}
+
+/// Claims the request's key (if any) or finds its stored answer.
+pub async fn begin(
+    app: &App,
+    route: &'static str,
+    headers: &HeaderMap,
+    body: &Value,
+) -> Result<Begin, AppError> {
+    let Some(key) = parse_key(headers)? else {
+        return Ok(Begin::None);
+    };
+    let key = IdemKey {
+        route,
+        key,
+        request: body.to_string(),
+    };
+    let fresh = app
+        .inflight
+        .0
+        .lock()
+        .expect("in-flight set poisoned")
+        .insert((route, key.key.clone()));
+    if !fresh {
+        return Err(AppError::conflict(
+            "idempotency_in_flight",
+            format!("a request with Idempotency-Key {:?} is still running", key.key),
+        ));
+    }
+    let claim = Claim {
+        key,
+        inflight: app.clone(),
+    };
+    match app.store.idempotent_answer(&claim.key).await? {
+        Some(answer) => Ok(Begin::Replay(respond(answer))),
+        None => Ok(Begin::Claimed(claim)),
+    }
+}
+
+/// Renders a value as the JSON answer with this status.
+pub fn answer<T: Serialize>(status: u16, value: &T) -> Answer {
+    Answer {
+        status,
+        body: serde_json::to_string(value).expect("answers serialise"),
+    }
+}
+
+pub fn respond(answer: Answer) -> Response {
+    let status = axum::http::StatusCode::from_u16(answer.status)
+        .unwrap_or(axum::http::StatusCode::OK);
+    let mut response = (status, answer.body).into_response();
+    response.headers_mut().insert(
+        header::CONTENT_TYPE,
+        HeaderValue::from_static("application/json"),
+    );
+    response
+}
+
+/// The response for a store write: the fresh effect rendered, or the stored answer.
+pub fn finish<T>(written: Written<T>, render: impl FnOnce(&T) -> Answer) -> Response {
+    match written {
+        Written::Fresh(value) => respond(render(&value)),
+        Written::Replay(answer) => respond(answer),
+    }
+}

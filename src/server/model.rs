@@ -1,0 +1,293 @@
+//! The model's answers: recommendation, posterior prediction, acquisition values and the
+//! fitted hyperparameters. Each runs on the study's engine, off the async runtime.
+
+use axum::extract::State;
+use axum::routing::{get, post};
+use axum::{Json, Router};
+use serde::{Deserialize, Serialize};
+use utoipa::{IntoParams, ToSchema};
+
+use super::domain::{parse_theta, rfc3339, Point};
+use super::error::{AppError, ErrorBody};
+use super::extract::{JsonBody, Path, Query};
+use super::studies::{study_in_body, Study};
+use super::App;
+
+pub fn router() -> Router<App> {
+    Router::new()
+        .route("/recommendation", get(recommendation))
+        .route("/predict", post(predict))
+        .route("/acquisition", post(acquisition))
+        .route("/studies/{name}/model", get(model))
+}
+
+/// Points in one request at most: bounds the work a request can ask for.
+const MAX_POINTS: usize = 10_000;
+
+#[derive(Debug, Deserialize, IntoParams)]
+#[serde(deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
+pub struct RecommendationQuery {
+    pub study: String,
+}
+
+/// The best observation, at τ_max when there is one there.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct BestObservedView {
+    pub theta: Vec<f64>,
+    pub tau: u64,
+    pub y: f64,
+}
+
+#[derive(Debug, Serialize, ToSchema)]
+pub struct RecommendationView {
+    /// θ* = argmax (argmin when minimising) of the posterior mean at τ_max.
+    pub theta: Vec<f64>,
+    /// Posterior mean of f(θ*, τ_max) (the observed mean for hyperband and random).
+    pub mean: f64,
+    /// Posterior standard deviation there; null for hyperband and random.
+    pub std: Option<f64>,
+    /// τ_max.
+    pub tau: u64,
+    /// Observations in the model.
+    pub n: usize,
+    /// Total cost spent so far.
+    pub cumulative_cost: f64,
+    /// The largest gain in score per unit cost one more experiment can bring (besd): a
+    /// stopping signal. Null for the other strategies.
+    pub best_gain_per_cost: Option<f64>,
+    pub best_observed: Option<BestObservedView>,
+}
+
+#[utoipa::path(get, operation_id = "get_recommendation", path = "/recommendation", tag = "model",
+    params(RecommendationQuery),
+    responses(
+        (status = 200, description = "the design believed best at τ_max", body = RecommendationView),
+        (status = 401, description = "missing or wrong bearer token", body = ErrorBody),
+        (status = 404, description = "no such study", body = ErrorBody),
+        (status = 409, description = "model_not_ready: no observation yet", body = ErrorBody),
+        (status = 422, description = "invalid query", body = ErrorBody),
+        (status = 500, description = "the model computation failed", body = ErrorBody),
+        (status = 503, description = "storage unavailable", body = ErrorBody),
+    ),
+    security((), ("bearer" = [])))]
+pub async fn recommendation(
+    State(app): State<App>,
+    Query(query): Query<RecommendationQuery>,
+) -> Result<Json<RecommendationView>, AppError> {
+    let study = study_in_body(&app, &query.study).await?;
+    let rec = app
+        .engines
+        .lock(&study, &app.store)
+        .await
+        .run(|e| e.recommend())
+        .await?;
+    let stats = app.store.study_stats(study.id).await?;
+    let (cumulative_cost, _) = study.costs(&stats);
+    Ok(Json(RecommendationView {
+        theta: rec.theta,
+        mean: rec.mean,
+        std: rec.std,
+        tau: rec.tau,
+        n: rec.n,
+        cumulative_cost,
+        best_gain_per_cost: rec.best_gain_per_cost,
+        best_observed: rec.best_observed.map(|b| BestObservedView {
+            theta: b.theta,
+            tau: b.tau,
+            y: b.y,
+        }),
+    }))
+}
+
+/// A point (θ, τ) of the study.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PointIn {
+    pub theta: Vec<f64>,
+    pub tau: u64,
+}
+
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PredictRequest {
+    pub study: String,
+    /// 1 to 10000 points.
+    pub points: Vec<PointIn>,
+}
+
+#[derive(Debug, Serialize, ToSchema)]
+pub struct PredictResponse {
+    /// Posterior mean of f at each point (no noise, no fantasies).
+    pub mean: Vec<f64>,
+    /// Posterior variance of f at each point.
+    pub variance: Vec<f64>,
+}
+
+fn points(study: &Study, points: Vec<PointIn>) -> Result<Vec<(Vec<f64>, u64)>, AppError> {
+    if points.is_empty() || points.len() > MAX_POINTS {
+        return Err(AppError::invalid(
+            "invalid_points",
+            format!("give 1 to {MAX_POINTS} points, not {}", points.len()),
+        ));
+    }
+    points
+        .into_iter()
+        .map(|p| {
+            let p = Point::parse(&study.spec, p.theta, p.tau)?;
+            Ok((p.theta, p.tau))
+        })
+        .collect()
+}
+
+
+#[utoipa::path(post, path = "/predict", tag = "model", request_body = PredictRequest,
+    responses(
+        (status = 200, description = "posterior of f", body = PredictResponse),
+        (status = 400, description = "malformed JSON", body = ErrorBody),
+        (status = 401, description = "missing or wrong bearer token", body = ErrorBody),
+        (status = 404, description = "no such study", body = ErrorBody),
+        (status = 409, description = "model_not_ready: no observation yet", body = ErrorBody),
+        (status = 413, description = "body over 1 MiB", body = ErrorBody),
+        (status = 415, description = "not JSON", body = ErrorBody),
+        (status = 422, description = "θ outside the box, τ not a budget, too many points", body = ErrorBody),
+        (status = 500, description = "the model computation failed", body = ErrorBody),
+        (status = 503, description = "storage unavailable", body = ErrorBody),
+    ),
+    security((), ("bearer" = [])))]
+pub async fn predict(
+    State(app): State<App>,
+    body: JsonBody<PredictRequest>,
+) -> Result<Json<PredictResponse>, AppError> {
+    let req = body.value;
+    let study = study_in_body(&app, &req.study).await?;
+    let points = points(&study, req.points)?;
+    let (mean, variance) = app
+        .engines
+        .lock(&study, &app.store)
+        .await
+        .run(move |e| e.predict(&points))
+        .await?;
+    Ok(Json(PredictResponse { mean, variance }))
+}
+
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct AcquisitionRequest {
+    pub study: String,
+    /// Candidates z = (θ, τ), 1 to 10000.
+    pub points: Vec<PointIn>,
+    /// Θ′ to use exactly (each θ′ inside the box, evaluated at τ_max); default: the
+    /// engine's own.
+    pub discretization: Option<Vec<Vec<f64>>>,
+}
+
+#[derive(Debug, Serialize, ToSchema)]
+pub struct AcquisitionResponse {
+    /// Gain in score GiS(z) of each candidate.
+    pub gis: Vec<f64>,
+    /// GiS(z) / cost(τ).
+    pub gis_per_cost: Vec<f64>,
+}
+
+#[utoipa::path(post, path = "/acquisition", tag = "model", request_body = AcquisitionRequest,
+    responses(
+        (status = 200, description = "acquisition values", body = AcquisitionResponse),
+        (status = 400, description = "malformed JSON", body = ErrorBody),
+        (status = 401, description = "missing or wrong bearer token", body = ErrorBody),
+        (status = 404, description = "no such study", body = ErrorBody),
+        (status = 409, description = "model_not_ready: no observation yet", body = ErrorBody),
+        (status = 413, description = "body over 1 MiB", body = ErrorBody),
+        (status = 415, description = "not JSON", body = ErrorBody),
+        (status = 422, description = "θ outside the box, τ not a budget, too many points", body = ErrorBody),
+        (status = 500, description = "the model computation failed", body = ErrorBody),
+        (status = 503, description = "storage unavailable", body = ErrorBody),
+    ),
+    security((), ("bearer" = [])))]
+pub async fn acquisition(
+    State(app): State<App>,
+    body: JsonBody<AcquisitionRequest>,
+) -> Result<Json<AcquisitionResponse>, AppError> {
+    let req = body.value;
+    let study = study_in_body(&app, &req.study).await?;
+    let points = points(&study, req.points)?;
+    let discretization = match req.discretization {
+        None => None,
+        Some(d) if d.is_empty() || d.len() > MAX_POINTS => {
+            return Err(AppError::invalid(
+                "invalid_discretization",
+                format!("the discretization needs 1 to {MAX_POINTS} points"),
+            ))
+        }
+        Some(d) => Some(
+            d.into_iter()
+                .map(|theta| parse_theta(&study.spec, theta))
+                .collect::<Result<Vec<_>, _>>()?,
+        ),
+    };
+    let (gis, gis_per_cost) = app
+        .engines
+        .lock(&study, &app.store)
+        .await
+        .run(move |e| e.acquisition(&points, discretization.as_deref()))
+        .await?;
+    Ok(Json(AcquisitionResponse { gis, gis_per_cost }))
+}
+
+/// The fitted model, in the terms of DESIGN §3: enough to recompute the posterior.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct ModelView {
+    /// m, the constant prior mean.
+    pub prior_mean: f64,
+    /// σ², the prior variance of f at τ_max.
+    pub signal_variance: f64,
+    /// ρ_j in θ's units.
+    pub length_scales: Vec<f64>,
+    /// S (2×2), normalised so that φ(τ_max)ᵀ S φ(τ_max) = 1.
+    pub tau_covariance: [[f64; 2]; 2],
+    /// τ_max.
+    pub tau_scale: f64,
+    /// λ.
+    pub noise_variance: f64,
+    pub jitter: f64,
+    /// Observations in the fit.
+    pub n: usize,
+    /// RFC 3339 time of the fit in use; null before the first fit is stored.
+    pub fitted_at: Option<String>,
+}
+
+#[utoipa::path(get, operation_id = "get_model", path = "/studies/{name}/model", tag = "model",
+    params(("name" = String, Path, description = "study name")),
+    responses(
+        (status = 200, description = "the fitted hyperparameters", body = ModelView),
+        (status = 401, description = "missing or wrong bearer token", body = ErrorBody),
+        (status = 404, description = "no such study", body = ErrorBody),
+        (status = 409, description = "model_not_ready: no observation yet", body = ErrorBody),
+        (status = 500, description = "the model computation failed", body = ErrorBody),
+        (status = 503, description = "storage unavailable", body = ErrorBody),
+    ),
+    security((), ("bearer" = [])))]
+pub async fn model(
+    State(app): State<App>,
+    Path(name): Path<String>,
+) -> Result<Json<ModelView>, AppError> {
+    let study = app.study_in_path(&name).await?;
+    let m = app
+        .engines
+        .lock(&study, &app.store)
+        .await
+        .run(|e| e.model())
+        .await?;
+    let fitted_at = app.store.latest_fit_at(study.id).await?.map(rfc3339);
+    Ok(Json(ModelView {
+        prior_mean: m.prior_mean,
+        signal_variance: m.signal_variance,
+        length_scales: m.length_scales,
+        tau_covariance: m.tau_covariance,
+        tau_scale: m.tau_scale,
+        noise_variance: m.noise_variance,
+        jitter: m.jitter,
+        n: m.n,
+        fitted_at,
+    }))
+}

@@ -1,0 +1,177 @@
+//! POST /suggest: a worker's live trials first, then the user's enqueued trials, then new
+//! ones from the engine. One study's suggestions are serialised by its engine lock, so
+//! concurrent callers get different trials.
+
+use std::time::Instant;
+
+use axum::extract::State;
+use axum::http::HeaderMap;
+use axum::response::Response;
+use axum::routing::post;
+use axum::Router;
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+use super::domain::{parse_lease, parse_worker, rfc3339};
+use super::error::{AppError, ErrorBody};
+use super::extract::JsonBody;
+use super::idempotency::{self, answer};
+use super::studies::study_in_body;
+use super::App;
+use crate::engine::{Phase, Trial, TrialState};
+use crate::store::{Answer, Handout, NewTrial, TrialRow, TrialStatus};
+
+pub fn router() -> Router<App> {
+    Router::new().route("/suggest", post(suggest))
+}
+
+/// POST /suggest.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SuggestRequest {
+    pub study: String,
+    /// Who runs the trials: a worker that holds live trials gets those back first.
+    pub worker: Option<String>,
+    /// How many trials (1–100, default 1).
+    pub count: Option<u64>,
+    /// This call's lease instead of the study's.
+    pub lease_seconds: Option<u64>,
+}
+
+/// A trial to run: θ for budget τ, until the lease expires (heartbeat to extend it).
+#[derive(Debug, Serialize, ToSchema)]
+pub struct SuggestedTrial {
+    pub trial: i64,
+    pub theta: Vec<f64>,
+    pub tau: u64,
+    /// RFC 3339.
+    pub lease_expires_at: String,
+    /// "initial" (space-filling design), "model" (chosen by the acquisition) or "user"
+    /// (enqueued with POST /trials).
+    pub phase: String,
+    /// The acquisition value of the trial (gain per cost for besd); absent when none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub acquisition: Option<f64>,
+}
+
+#[derive(Debug, Serialize, ToSchema)]
+pub struct SuggestResponse {
+    pub trials: Vec<SuggestedTrial>,
+}
+
+// The store hands back a Vec; the signature must match it.
+#[allow(clippy::ptr_arg)]
+fn render(trials: &Vec<TrialRow>) -> Answer {
+    let trials = trials
+        .iter()
+        .map(|t| SuggestedTrial {
+            trial: t.id,
+            theta: t.theta.clone(),
+            tau: t.tau,
+            lease_expires_at: t.lease_expires_at.map(rfc3339).unwrap_or_default(),
+            phase: t.phase.clone(),
+            acquisition: t.acquisition,
+        })
+        .collect();
+    answer(200, &SuggestResponse { trials })
+}
+
+/// How the engine sees a stored trial: queued and live trials are still to come.
+fn engine_trial(row: TrialRow) -> Trial {
+    let state = match row.status {
+        TrialStatus::Queued | TrialStatus::Pending => TrialState::Pending,
+        TrialStatus::Complete => TrialState::Complete,
+        TrialStatus::Abandoned | TrialStatus::Failed | TrialStatus::Expired => TrialState::Dead,
+    };
+    Trial {
+        theta: row.theta,
+        tau: row.tau,
+        tag: row.tag,
+        state,
+    }
+}
+
+#[utoipa::path(post, path = "/suggest", tag = "trials", request_body = SuggestRequest,
+    params(("Idempotency-Key" = Option<String>, Header, description = "retry-safe key")),
+    responses(
+        (status = 200, description = "trials to run", body = SuggestResponse),
+        (status = 400, description = "malformed JSON", body = ErrorBody),
+        (status = 401, description = "missing or wrong bearer token", body = ErrorBody),
+        (status = 404, description = "no such study", body = ErrorBody),
+        (status = 409, description = "Idempotency-Key reused with another body or in flight", body = ErrorBody),
+        (status = 413, description = "body over 1 MiB", body = ErrorBody),
+        (status = 415, description = "not JSON", body = ErrorBody),
+        (status = 422, description = "invalid request (count outside 1–100, bad name...)", body = ErrorBody),
+        (status = 500, description = "the model computation failed", body = ErrorBody),
+        (status = 503, description = "storage unavailable", body = ErrorBody),
+    ),
+    security((), ("bearer" = [])))]
+pub async fn suggest(
+    State(app): State<App>,
+    headers: HeaderMap,
+    body: JsonBody<SuggestRequest>,
+) -> Result<Response, AppError> {
+    let JsonBody { value: req, raw } = body;
+    let study = study_in_body(&app, &req.study).await?;
+    let count = req.count.unwrap_or(1);
+    if !(1..=100).contains(&count) {
+        return Err(AppError::invalid(
+            "invalid_count",
+            format!("count = {count} must be between 1 and 100"),
+        ));
+    }
+    let count = count as usize;
+    let worker = parse_worker(req.worker)?;
+    let lease = match req.lease_seconds {
+        Some(seconds) => parse_lease(seconds)?,
+        None => study.lease_seconds(),
+    };
+    let begin = idempotency::begin(&app, "POST /suggest", &headers, &raw).await?;
+    if let idempotency::Begin::Replay(response) = begin {
+        return Ok(response);
+    }
+
+    let mut engine = app.engines.lock(&study, &app.store).await;
+    let mut items = Vec::with_capacity(count);
+    if let Some(worker) = &worker {
+        for t in app.store.held_trials(study.id, worker, count).await? {
+            items.push(Handout::Held(t.id));
+        }
+    }
+    if items.len() < count {
+        for t in app.store.queued_trials(study.id, count - items.len()).await? {
+            items.push(Handout::Queued(t.id));
+        }
+    }
+    let need = count - items.len();
+    if need > 0 {
+        let trials: Vec<Trial> = app
+            .store
+            .all_trials(study.id)
+            .await?
+            .into_iter()
+            .map(engine_trial)
+            .collect();
+        let start = Instant::now();
+        let suggestions = engine.run(move |e| e.suggest(need, &trials)).await?;
+        app.metrics.record_suggest(start.elapsed());
+        items.extend(suggestions.into_iter().map(|s| {
+            Handout::New(NewTrial {
+                theta: s.theta,
+                tau: s.tau,
+                phase: match s.phase {
+                    Phase::Initial => "initial",
+                    Phase::Model => "model",
+                },
+                acquisition: s.acquisition.filter(|a| a.is_finite()),
+                tag: s.tag,
+            })
+        }));
+    }
+    let written = app
+        .store
+        .hand_out(study.id, worker, lease, items, begin.idem(render))
+        .await?;
+    drop(engine);
+    Ok(idempotency::finish(written, render))
+}

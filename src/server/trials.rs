@@ -1,0 +1,319 @@
+//! Trials: enqueue the user's own, list a study's, and the lease's heartbeat, abandon and
+//! fail.
+
+use std::collections::HashMap;
+
+use axum::extract::State;
+use axum::http::HeaderMap;
+use axum::response::Response;
+use axum::routing::{get, post};
+use axum::{Json, Router};
+use serde::{Deserialize, Serialize};
+use utoipa::{IntoParams, ToSchema};
+
+use super::domain::{rfc3339, Point};
+use super::error::{AppError, ErrorBody};
+use super::extract::{JsonBody, Path, Query};
+use super::idempotency::{self, answer};
+use super::studies::study_in_body;
+use super::App;
+use crate::store::{Answer, LeaseChange, ObservationRow, TrialFilter, TrialRow, TrialStatus};
+
+pub fn router() -> Router<App> {
+    Router::new()
+        .route("/trials", post(enqueue))
+        .route("/trials/{id}/heartbeat", post(heartbeat))
+        .route("/trials/{id}/abandon", post(abandon))
+        .route("/trials/{id}/fail", post(fail))
+        .route("/studies/{name}/trials", get(list))
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum StateName {
+    /// Enqueued with POST /trials, not handed out yet.
+    Queued,
+    /// Handed out, lease live.
+    Pending,
+    Complete,
+    Abandoned,
+    Failed,
+    /// Handed out, lease passed without a result at its budget.
+    Expired,
+}
+
+impl From<TrialStatus> for StateName {
+    fn from(s: TrialStatus) -> Self {
+        match s {
+            TrialStatus::Queued => StateName::Queued,
+            TrialStatus::Pending => StateName::Pending,
+            TrialStatus::Complete => StateName::Complete,
+            TrialStatus::Abandoned => StateName::Abandoned,
+            TrialStatus::Failed => StateName::Failed,
+            TrialStatus::Expired => StateName::Expired,
+        }
+    }
+}
+
+impl From<StateName> for TrialStatus {
+    fn from(s: StateName) -> Self {
+        match s {
+            StateName::Queued => TrialStatus::Queued,
+            StateName::Pending => TrialStatus::Pending,
+            StateName::Complete => TrialStatus::Complete,
+            StateName::Abandoned => TrialStatus::Abandoned,
+            StateName::Failed => TrialStatus::Failed,
+            StateName::Expired => TrialStatus::Expired,
+        }
+    }
+}
+
+/// One result a trial reported.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct TrialResult {
+    pub observation: i64,
+    pub tau: u64,
+    pub y: f64,
+    pub y_var: Option<f64>,
+}
+
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct TrialView {
+    pub trial: i64,
+    pub study: String,
+    pub theta: Vec<f64>,
+    pub tau: u64,
+    pub state: StateName,
+    /// "initial", "model" or "user".
+    pub phase: String,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub acquisition: Option<f64>,
+    pub worker: Option<String>,
+    /// RFC 3339; null unless handed out and not finished.
+    pub lease_expires_at: Option<String>,
+    pub reason: Option<String>,
+    pub created_at: String,
+    pub updated_at: String,
+    pub results: Vec<TrialResult>,
+}
+
+impl TrialView {
+    /// `results` are the trial's own.
+    fn new(t: &TrialRow, results: &[ObservationRow]) -> Self {
+        let live = matches!(t.status, TrialStatus::Pending | TrialStatus::Expired);
+        TrialView {
+            trial: t.id,
+            study: t.study.clone(),
+            theta: t.theta.clone(),
+            tau: t.tau,
+            state: t.status.into(),
+            phase: t.phase.clone(),
+            acquisition: t.acquisition,
+            worker: t.worker.clone(),
+            lease_expires_at: t.lease_expires_at.filter(|_| live).map(rfc3339),
+            reason: t.reason.clone(),
+            created_at: rfc3339(t.created_at),
+            updated_at: rfc3339(t.updated_at),
+            results: results
+                .iter()
+                .map(|o| TrialResult {
+                    observation: o.id,
+                    tau: o.tau,
+                    y: o.y,
+                    y_var: o.y_var,
+                })
+                .collect(),
+        }
+    }
+}
+
+async fn view(app: &App, trial: TrialRow) -> Result<TrialView, AppError> {
+    let results = app.store.results_of(&[trial.id]).await?;
+    Ok(TrialView::new(&trial, &results))
+}
+
+/// POST /trials: a trial the user chose; the next /suggest hands it out first.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct EnqueueRequest {
+    pub study: String,
+    pub theta: Vec<f64>,
+    pub tau: u64,
+}
+
+fn render_enqueued(trial: &TrialRow) -> Answer {
+    answer(201, &TrialView::new(trial, &[]))
+}
+
+#[utoipa::path(post, operation_id = "enqueue_trial", path = "/trials", tag = "trials", request_body = EnqueueRequest,
+    params(("Idempotency-Key" = Option<String>, Header, description = "retry-safe key")),
+    responses(
+        (status = 201, description = "queued", body = TrialView),
+        (status = 400, description = "malformed JSON", body = ErrorBody),
+        (status = 401, description = "missing or wrong bearer token", body = ErrorBody),
+        (status = 404, description = "no such study", body = ErrorBody),
+        (status = 409, description = "Idempotency-Key reused with another body or in flight", body = ErrorBody),
+        (status = 413, description = "body over 1 MiB", body = ErrorBody),
+        (status = 415, description = "not JSON", body = ErrorBody),
+        (status = 422, description = "θ outside the box or τ not a budget", body = ErrorBody),
+        (status = 503, description = "storage unavailable", body = ErrorBody),
+    ),
+    security((), ("bearer" = [])))]
+pub async fn enqueue(
+    State(app): State<App>,
+    headers: HeaderMap,
+    body: JsonBody<EnqueueRequest>,
+) -> Result<Response, AppError> {
+    let JsonBody { value: req, raw } = body;
+    let study = study_in_body(&app, &req.study).await?;
+    let point = Point::parse(&study.spec, req.theta, req.tau)?;
+    let begin = idempotency::begin(&app, "POST /trials", &headers, &raw).await?;
+    if let idempotency::Begin::Replay(response) = begin {
+        return Ok(response);
+    }
+    let written = app
+        .store
+        .enqueue_trial(
+            study.id,
+            point.theta,
+            point.tau,
+            study.lease_seconds(),
+            begin.idem(render_enqueued),
+        )
+        .await?;
+    Ok(idempotency::finish(written, render_enqueued))
+}
+
+async fn change(app: &App, id: i64, change: LeaseChange) -> Result<Json<TrialView>, AppError> {
+    let trial = app.store.change_lease(id, change).await?;
+    Ok(Json(view(app, trial).await?))
+}
+
+#[utoipa::path(post, operation_id = "heartbeat_trial", path = "/trials/{id}/heartbeat", tag = "trials",
+    params(("id" = i64, Path, description = "trial id")),
+    responses(
+        (status = 200, description = "the lease is extended by its length", body = TrialView),
+        (status = 401, description = "missing or wrong bearer token", body = ErrorBody),
+        (status = 404, description = "no such trial", body = ErrorBody),
+        (status = 409, description = "the trial has no live lease (finished, expired or queued)", body = ErrorBody),
+        (status = 503, description = "storage unavailable", body = ErrorBody),
+    ),
+    security((), ("bearer" = [])))]
+pub async fn heartbeat(
+    State(app): State<App>,
+    Path(id): Path<i64>,
+) -> Result<Json<TrialView>, AppError> {
+    change(&app, id, LeaseChange::Heartbeat).await
+}
+
+#[utoipa::path(post, operation_id = "abandon_trial", path = "/trials/{id}/abandon", tag = "trials",
+    params(("id" = i64, Path, description = "trial id")),
+    responses(
+        (status = 200, description = "abandoned: no longer a fantasy; a late result is still accepted", body = TrialView),
+        (status = 401, description = "missing or wrong bearer token", body = ErrorBody),
+        (status = 404, description = "no such trial", body = ErrorBody),
+        (status = 409, description = "the trial is already finished or expired", body = ErrorBody),
+        (status = 503, description = "storage unavailable", body = ErrorBody),
+    ),
+    security((), ("bearer" = [])))]
+pub async fn abandon(
+    State(app): State<App>,
+    Path(id): Path<i64>,
+) -> Result<Json<TrialView>, AppError> {
+    change(&app, id, LeaseChange::Abandon).await
+}
+
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct FailRequest {
+    /// Why the run failed (at most 2000 characters).
+    pub reason: Option<String>,
+}
+
+#[utoipa::path(post, operation_id = "fail_trial", path = "/trials/{id}/fail", tag = "trials", request_body = FailRequest,
+    params(("id" = i64, Path, description = "trial id")),
+    responses(
+        (status = 200, description = "failed: no longer a fantasy", body = TrialView),
+        (status = 400, description = "malformed JSON", body = ErrorBody),
+        (status = 401, description = "missing or wrong bearer token", body = ErrorBody),
+        (status = 404, description = "no such trial", body = ErrorBody),
+        (status = 409, description = "the trial is already finished or expired", body = ErrorBody),
+        (status = 413, description = "body over 1 MiB", body = ErrorBody),
+        (status = 415, description = "not JSON", body = ErrorBody),
+        (status = 422, description = "invalid reason", body = ErrorBody),
+        (status = 503, description = "storage unavailable", body = ErrorBody),
+    ),
+    security((), ("bearer" = [])))]
+pub async fn fail(
+    State(app): State<App>,
+    Path(id): Path<i64>,
+    body: JsonBody<FailRequest>,
+) -> Result<Json<TrialView>, AppError> {
+    let reason = body.value.reason;
+    if reason.as_ref().is_some_and(|r| r.chars().count() > 2000) {
+        return Err(AppError::invalid(
+            "invalid_reason",
+            "reason must be at most 2000 characters",
+        ));
+    }
+    change(&app, id, LeaseChange::Fail(reason)).await
+}
+
+#[derive(Debug, Deserialize, IntoParams)]
+#[serde(deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
+pub struct TrialsQuery {
+    /// Only trials in this state.
+    pub state: Option<StateName>,
+    /// Only trials with a larger id (pagination).
+    pub after: Option<i64>,
+    /// At most this many (1–10000, default 1000).
+    pub limit: Option<i64>,
+}
+
+#[derive(Debug, Serialize, ToSchema)]
+pub struct TrialList {
+    pub trials: Vec<TrialView>,
+}
+
+#[utoipa::path(get, operation_id = "list_trials", path = "/studies/{name}/trials", tag = "trials",
+    params(("name" = String, Path, description = "study name"), TrialsQuery),
+    responses(
+        (status = 200, description = "trials in id order", body = TrialList),
+        (status = 401, description = "missing or wrong bearer token", body = ErrorBody),
+        (status = 404, description = "no such study", body = ErrorBody),
+        (status = 422, description = "invalid query", body = ErrorBody),
+        (status = 503, description = "storage unavailable", body = ErrorBody),
+    ),
+    security((), ("bearer" = [])))]
+pub async fn list(
+    State(app): State<App>,
+    Path(name): Path<String>,
+    Query(query): Query<TrialsQuery>,
+) -> Result<Json<TrialList>, AppError> {
+    let study = app.study_in_path(&name).await?;
+    let limit = query.limit.unwrap_or(1000);
+    if !(1..=10_000).contains(&limit) {
+        return Err(AppError::invalid(
+            "invalid_query",
+            format!("limit = {limit} must be between 1 and 10000"),
+        ));
+    }
+    let filter = TrialFilter {
+        status: query.state.map(Into::into),
+        after: query.after,
+        limit,
+    };
+    let rows = app.store.list_trials(study.id, filter).await?;
+    let ids: Vec<i64> = rows.iter().map(|t| t.id).collect();
+    let mut results: HashMap<i64, Vec<ObservationRow>> = HashMap::new();
+    for o in app.store.results_of(&ids).await? {
+        results.entry(o.trial_id.unwrap_or_default()).or_default().push(o);
+    }
+    let trials = rows
+        .iter()
+        .map(|t| TrialView::new(t, results.get(&t.id).map_or(&[], Vec::as_slice)))
+        .collect();
+    Ok(Json(TrialList { trials }))
+}
+

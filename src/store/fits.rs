@@ -1,0 +1,58 @@
+//! Every model fit the engine makes, so a restarted server restores them instead of refitting.
+
+use sqlx::Row;
+
+use super::rows::{now_ms, FitRow};
+use super::{Store, StoreResult};
+
+impl Store {
+    /// Stores the fits (the engine's JSON) with the current time as their `fitted_at`.
+    pub async fn insert_fits(&self, study_id: i64, fits: Vec<String>) -> StoreResult<()> {
+        self.writer
+            .run(move |c| {
+                Box::pin(async move {
+                    let at = now_ms();
+                    for fit in fits {
+                        sqlx::query(
+                            "INSERT INTO fits (study_id, fit, fitted_at)
+                             SELECT id, ?, ? FROM studies WHERE id = ?",
+                        )
+                        .bind(fit)
+                        .bind(at)
+                        .bind(study_id)
+                        .execute(&mut *c)
+                        .await?;
+                    }
+                    Ok(())
+                })
+            })
+            .await
+    }
+
+    /// The study's fits in the order they were made.
+    pub async fn fits(&self, study_id: i64) -> StoreResult<Vec<FitRow>> {
+        let rows = sqlx::query("SELECT id, fit, fitted_at FROM fits WHERE study_id = ? ORDER BY id")
+            .bind(study_id)
+            .fetch_all(&self.reads)
+            .await?;
+        rows.iter()
+            .map(|row| {
+                Ok(FitRow {
+                    id: row.try_get("id")?,
+                    fit: row.try_get("fit")?,
+                    fitted_at: row.try_get("fitted_at")?,
+                })
+            })
+            .collect()
+    }
+}
+
+impl Store {
+    /// When the study's latest fit was made.
+    pub async fn latest_fit_at(&self, study_id: i64) -> StoreResult<Option<i64>> {
+        Ok(sqlx::query_scalar("SELECT MAX(fitted_at) FROM fits WHERE study_id = ?")
+            .bind(study_id)
+            .fetch_one(&self.reads)
+            .await?)
+    }
+}

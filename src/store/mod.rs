@@ -1,0 +1,113 @@
+//! The SQLite repository: the only code that speaks SQL.
+//!
+//! Writes go through one writer task that batches whatever is queued into one transaction
+//! (group commit) and acknowledges each request only after that transaction is durable
+//! (WAL, synchronous=FULL). Reads use a separate pool of read-only connections, which WAL
+//! lets run beside the writer. With a single writer no client ever sees "database is locked".
+
+mod fits;
+mod idempotency;
+mod observations;
+mod rows;
+mod studies;
+mod trials;
+mod writer;
+
+use std::path::Path;
+use std::str::FromStr;
+use std::time::Duration;
+
+use sqlx::sqlite::{
+    SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions, SqliteSynchronous,
+};
+use sqlx::{ConnectOptions, Connection, SqliteConnection};
+
+pub use idempotency::{Answer, Idem, IdemKey, Written};
+pub use observations::{Import, ObserveResult, ResultIn};
+pub use rows::{now_ms, FitRow, ObservationRow, StudyRow, StudyStats, TrialRow, TrialStatus};
+pub use studies::StudyCreated;
+pub use trials::{Handout, LeaseChange, NewTrial, TrialFilter};
+
+use writer::Writer;
+
+/// Why a store operation did not happen. Everything but `Unavailable` is the caller's doing.
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum StoreError {
+    #[error("{message}")]
+    NotFound { code: &'static str, message: String },
+    #[error("{message}")]
+    Conflict { code: &'static str, message: String },
+    #[error("{message}")]
+    Invalid { code: &'static str, message: String },
+    /// The database refused: read-only, disk full, I/O error, or the writer has stopped.
+    #[error("storage unavailable: {0}")]
+    Unavailable(String),
+}
+
+impl From<sqlx::Error> for StoreError {
+    fn from(error: sqlx::Error) -> Self {
+        StoreError::Unavailable(error.to_string())
+    }
+}
+
+impl From<sqlx::migrate::MigrateError> for StoreError {
+    fn from(error: sqlx::migrate::MigrateError) -> Self {
+        StoreError::Unavailable(error.to_string())
+    }
+}
+
+pub type StoreResult<T> = Result<T, StoreError>;
+
+/// A handle to the database; cheap to clone.
+#[derive(Clone)]
+pub struct Store {
+    writer: Writer,
+    reads: SqlitePool,
+}
+
+const READERS: u32 = 4;
+
+impl Store {
+    /// Opens (creating if needed) the database file and migrates it to the current schema.
+    pub async fn open(path: &Path) -> StoreResult<Store> {
+        let options = SqliteConnectOptions::from_str("sqlite:")?
+            .filename(path)
+            .create_if_missing(true)
+            .journal_mode(SqliteJournalMode::Wal)
+            .synchronous(SqliteSynchronous::Full)
+            .foreign_keys(true)
+            .busy_timeout(Duration::from_secs(5))
+            .disable_statement_logging();
+        let mut conn = SqliteConnection::connect_with(&options).await?;
+        sqlx::migrate!("./migrations").run(&mut conn).await?;
+        let reads = SqlitePoolOptions::new()
+            .max_connections(READERS)
+            .connect_with(options.read_only(true))
+            .await?;
+        Ok(Store {
+            writer: Writer::start(conn),
+            reads,
+        })
+    }
+
+    /// Finishes the queued writes, then closes every connection.
+    pub async fn close(&self) {
+        self.writer.close().await;
+        self.reads.close().await;
+    }
+
+    /// Total observations over every study (for /metrics).
+    pub async fn observation_count(&self) -> StoreResult<i64> {
+        Ok(sqlx::query_scalar("SELECT COUNT(*) FROM observations")
+            .fetch_one(&self.reads)
+            .await?)
+    }
+
+    /// Forgets Idempotency-Key answers older than `max_age_ms`.
+    pub async fn purge_idempotency(&self, max_age_ms: i64) -> StoreResult<u64> {
+        let before = now_ms() - max_age_ms;
+        self.writer
+            .run(move |c| Box::pin(idempotency::purge(c, before)))
+            .await
+    }
+}

@@ -1,0 +1,248 @@
+//! Observations: results of a trial (one per budget, repeats answered, conflicts refused) and
+//! imports without a trial (every one a new replicate).
+
+use serde::{Deserialize, Serialize};
+use sqlx::{Row, SqliteConnection};
+
+use super::idempotency::{self, Idem, Written};
+use super::rows::{now_ms, theta_json, ObservationRow, TrialStatus};
+use super::trials::{by_id, ensure_study};
+use super::{Store, StoreError, StoreResult};
+
+/// One result of a trial at budget `tau`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResultIn {
+    /// `None`: the trial's own budget.
+    pub tau: Option<u64>,
+    pub y: f64,
+    pub y_var: Option<f64>,
+}
+
+/// An observation from outside any trial (lab history).
+#[derive(Debug, Clone)]
+pub struct Import {
+    pub theta: Vec<f64>,
+    pub tau: u64,
+    pub y: f64,
+    pub y_var: Option<f64>,
+}
+
+/// The ids of the observations a post stands for, and the study's count when it was stored.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ObserveResult {
+    pub observations: Vec<i64>,
+    pub n: i64,
+}
+
+async fn insert(
+    conn: &mut SqliteConnection,
+    study_id: i64,
+    trial_id: Option<i64>,
+    theta: &[f64],
+    tau: u64,
+    y: f64,
+    y_var: Option<f64>,
+) -> StoreResult<(i64, i64)> {
+    let seq: i64 = sqlx::query_scalar(
+        "UPDATE studies SET n_observations = n_observations + 1 WHERE id = ?
+         RETURNING n_observations",
+    )
+    .bind(study_id)
+    .fetch_optional(&mut *conn)
+    .await?
+    .ok_or_else(|| StoreError::NotFound {
+            code: "study_not_found",
+            message: "the study was deleted".into(),
+        })?;
+    let id = sqlx::query(
+        "INSERT INTO observations (study_id, trial_id, seq, theta, tau, y, y_var, created_at)
+         VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+    )
+    .bind(study_id)
+    .bind(trial_id)
+    .bind(seq)
+    .bind(theta_json(theta))
+    .bind(tau as i64)
+    .bind(y)
+    .bind(y_var)
+    .bind(now_ms())
+    .execute(&mut *conn)
+    .await?
+    .last_insert_rowid();
+    Ok((id, seq))
+}
+
+async fn observe_trial(
+    conn: &mut SqliteConnection,
+    study_id: i64,
+    trial_id: i64,
+    results: Vec<ResultIn>,
+    idem: Option<Idem<ObserveResult>>,
+) -> StoreResult<Written<ObserveResult>> {
+    if let Some(answer) = idempotency::replayed(conn, idem.as_ref()).await? {
+        return Ok(Written::Replay(answer));
+    }
+    let trial = by_id(&mut *conn, trial_id).await?;
+    if trial.study_id != study_id {
+        return Err(StoreError::NotFound {
+            code: "trial_not_found",
+            message: format!("trial {trial_id} belongs to another study"),
+        });
+    }
+    let mut ids = Vec::with_capacity(results.len());
+    let mut last_new = None;
+    let mut first_seq = 0;
+    let results: Vec<(u64, &ResultIn)> = results
+        .iter()
+        .map(|r| (r.tau.unwrap_or(trial.tau), r))
+        .collect();
+    for (i, (tau, _)) in results.iter().enumerate() {
+        if results[..i].iter().any(|(earlier, _)| earlier == tau) {
+            return Err(StoreError::Invalid {
+                code: "duplicate_tau",
+                message: format!("two results for tau = {tau}"),
+            });
+        }
+    }
+    for &(tau, r) in &results {
+        if tau > trial.tau {
+            return Err(StoreError::Invalid {
+                code: "tau_above_trial",
+                message: format!(
+                    "a result for tau = {tau} is above the trial's budget {}",
+                    trial.tau
+                ),
+            });
+        }
+        let existing = sqlx::query(
+            "SELECT id, seq, y, y_var FROM observations WHERE trial_id = ? AND tau = ?",
+        )
+        .bind(trial_id)
+        .bind(tau as i64)
+        .fetch_optional(&mut *conn)
+        .await?;
+        match existing {
+            Some(row) => {
+                let y: f64 = row.try_get("y")?;
+                let y_var: Option<f64> = row.try_get("y_var")?;
+                if y != r.y || y_var != r.y_var {
+                    return Err(StoreError::Conflict {
+                        code: "conflicting_result",
+                        message: format!(
+                            "trial {trial_id} already has y = {y}{} at tau = {tau}",
+                            y_var.map_or(String::new(), |v| format!(", y_var = {v}")),
+                        ),
+                    });
+                }
+                ids.push(row.try_get("id")?);
+                first_seq = first_seq.max(row.try_get("seq")?);
+            }
+            None => {
+                let (id, seq) =
+                    insert(conn, study_id, Some(trial_id), &trial.theta, tau, r.y, r.y_var)
+                        .await?;
+                ids.push(id);
+                last_new = Some(seq);
+            }
+        }
+    }
+    let reached_budget = results.iter().any(|(tau, _)| *tau == trial.tau);
+    if reached_budget && trial.status != TrialStatus::Complete {
+        sqlx::query(
+            "UPDATE trials SET state = 'complete', lease_expires_at = NULL, updated_at = ?
+             WHERE id = ?",
+        )
+        .bind(now_ms())
+        .bind(trial_id)
+        .execute(&mut *conn)
+        .await?;
+    }
+    // A pure repeat answers the count of its first post, so the answer is the same.
+    let result = ObserveResult {
+        observations: ids,
+        n: last_new.unwrap_or(first_seq),
+    };
+    idempotency::record(conn, idem, &result).await?;
+    Ok(Written::Fresh(result))
+}
+
+async fn import(
+    conn: &mut SqliteConnection,
+    study_id: i64,
+    obs: Import,
+    idem: Option<Idem<ObserveResult>>,
+) -> StoreResult<Written<ObserveResult>> {
+    if let Some(answer) = idempotency::replayed(conn, idem.as_ref()).await? {
+        return Ok(Written::Replay(answer));
+    }
+    ensure_study(conn, study_id).await?;
+    let (id, n) = insert(conn, study_id, None, &obs.theta, obs.tau, obs.y, obs.y_var).await?;
+    let result = ObserveResult {
+        observations: vec![id],
+        n,
+    };
+    idempotency::record(conn, idem, &result).await?;
+    Ok(Written::Fresh(result))
+}
+
+impl Store {
+    pub async fn observe_trial(
+        &self,
+        study_id: i64,
+        trial_id: i64,
+        results: Vec<ResultIn>,
+        idem: Option<Idem<ObserveResult>>,
+    ) -> StoreResult<Written<ObserveResult>> {
+        self.writer
+            .run(move |c| Box::pin(observe_trial(c, study_id, trial_id, results, idem)))
+            .await
+    }
+
+    pub async fn import(
+        &self,
+        study_id: i64,
+        obs: Import,
+        idem: Option<Idem<ObserveResult>>,
+    ) -> StoreResult<Written<ObserveResult>> {
+        self.writer
+            .run(move |c| Box::pin(import(c, study_id, obs, idem)))
+            .await
+    }
+
+    /// The history in id order, after `after`, at most `limit`, with each trial's tag.
+    pub async fn observations(
+        &self,
+        study_id: i64,
+        after: Option<i64>,
+        limit: i64,
+    ) -> StoreResult<Vec<ObservationRow>> {
+        let rows = sqlx::query(
+            "SELECT o.id, o.trial_id, o.seq, o.theta, o.tau, o.y, o.y_var, o.created_at, t.tag
+             FROM observations o LEFT JOIN trials t ON t.id = o.trial_id
+             WHERE o.study_id = ? AND o.id > ? ORDER BY o.id LIMIT ?",
+        )
+        .bind(study_id)
+        .bind(after.unwrap_or(0))
+        .bind(limit)
+        .fetch_all(&self.reads)
+        .await?;
+        rows.iter().map(ObservationRow::from_row).collect()
+    }
+
+    /// The results of the given trials, by trial then budget.
+    pub async fn results_of(&self, trial_ids: &[i64]) -> StoreResult<Vec<ObservationRow>> {
+        if trial_ids.is_empty() {
+            return Ok(Vec::new());
+        }
+        let ids = serde_json::to_string(trial_ids).expect("integers serialise");
+        let rows = sqlx::query(
+            "SELECT o.id, o.trial_id, o.seq, o.theta, o.tau, o.y, o.y_var, o.created_at, t.tag
+             FROM observations o JOIN trials t ON t.id = o.trial_id
+             WHERE o.trial_id IN (SELECT value FROM json_each(?)) ORDER BY o.trial_id, o.tau",
+        )
+        .bind(ids)
+        .fetch_all(&self.reads)
+        .await?;
+        rows.iter().map(ObservationRow::from_row).collect()
+    }
+}

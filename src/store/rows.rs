@@ -1,0 +1,190 @@
+//! What the store hands back: plain rows, decoded from their columns.
+
+use std::time::{SystemTime, UNIX_EPOCH};
+
+use serde::{Deserialize, Serialize};
+use sqlx::sqlite::SqliteRow;
+use sqlx::Row;
+
+use super::{StoreError, StoreResult};
+
+/// Milliseconds since the Unix epoch: every time column holds one.
+pub fn now_ms() -> i64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_millis() as i64)
+}
+
+pub(super) fn theta_json(theta: &[f64]) -> String {
+    serde_json::to_string(theta).expect("finite numbers serialise")
+}
+
+fn theta_from(text: &str) -> StoreResult<Vec<f64>> {
+    serde_json::from_str(text)
+        .map_err(|e| StoreError::Unavailable(format!("corrupt theta column: {e}")))
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct StudyRow {
+    pub id: i64,
+    pub name: String,
+    /// The canonical JSON of the study's specification (the server owns its meaning).
+    pub spec: String,
+    pub n_observations: i64,
+    pub created_at: i64,
+}
+
+impl StudyRow {
+    pub(super) fn from_row(row: &SqliteRow) -> StoreResult<Self> {
+        Ok(StudyRow {
+            id: row.try_get("id")?,
+            name: row.try_get("name")?,
+            spec: row.try_get("spec")?,
+            n_observations: row.try_get("n_observations")?,
+            created_at: row.try_get("created_at")?,
+        })
+    }
+}
+
+/// A trial's state as the outside sees it. `Expired` is a pending trial past its lease.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TrialStatus {
+    Queued,
+    Pending,
+    Complete,
+    Abandoned,
+    Failed,
+    Expired,
+}
+
+impl TrialStatus {
+    pub const ALL: [TrialStatus; 6] = [
+        TrialStatus::Queued,
+        TrialStatus::Pending,
+        TrialStatus::Complete,
+        TrialStatus::Abandoned,
+        TrialStatus::Failed,
+        TrialStatus::Expired,
+    ];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            TrialStatus::Queued => "queued",
+            TrialStatus::Pending => "pending",
+            TrialStatus::Complete => "complete",
+            TrialStatus::Abandoned => "abandoned",
+            TrialStatus::Failed => "failed",
+            TrialStatus::Expired => "expired",
+        }
+    }
+
+    fn stored(text: &str, lease_expires_at: Option<i64>, now: i64) -> StoreResult<Self> {
+        Ok(match text {
+            "queued" => TrialStatus::Queued,
+            "pending" if lease_expires_at.is_some_and(|t| t <= now) => TrialStatus::Expired,
+            "pending" => TrialStatus::Pending,
+            "complete" => TrialStatus::Complete,
+            "abandoned" => TrialStatus::Abandoned,
+            "failed" => TrialStatus::Failed,
+            other => return Err(StoreError::Unavailable(format!("corrupt state {other:?}"))),
+        })
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct TrialRow {
+    pub id: i64,
+    pub study_id: i64,
+    /// The study's name.
+    pub study: String,
+    pub theta: Vec<f64>,
+    pub tau: u64,
+    pub status: TrialStatus,
+    /// "initial", "model" or "user" (enqueued by POST /trials).
+    pub phase: String,
+    pub acquisition: Option<f64>,
+    pub tag: Option<String>,
+    pub worker: Option<String>,
+    pub lease_seconds: i64,
+    pub lease_expires_at: Option<i64>,
+    pub reason: Option<String>,
+    pub created_at: i64,
+    pub updated_at: i64,
+}
+
+impl TrialRow {
+    pub(super) fn from_row(row: &SqliteRow, now: i64) -> StoreResult<Self> {
+        let lease_expires_at: Option<i64> = row.try_get("lease_expires_at")?;
+        let state: String = row.try_get("state")?;
+        let tau: i64 = row.try_get("tau")?;
+        Ok(TrialRow {
+            id: row.try_get("id")?,
+            study_id: row.try_get("study_id")?,
+            study: row.try_get::<Option<String>, _>("study")?.unwrap_or_default(),
+            theta: theta_from(row.try_get("theta")?)?,
+            tau: tau as u64,
+            status: TrialStatus::stored(&state, lease_expires_at, now)?,
+            phase: row.try_get("phase")?,
+            acquisition: row.try_get("acquisition")?,
+            tag: row.try_get("tag")?,
+            worker: row.try_get("worker")?,
+            lease_seconds: row.try_get("lease_seconds")?,
+            lease_expires_at,
+            reason: row.try_get("reason")?,
+            created_at: row.try_get("created_at")?,
+            updated_at: row.try_get("updated_at")?,
+        })
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ObservationRow {
+    pub id: i64,
+    pub trial_id: Option<i64>,
+    /// The study's observation count right after this one was stored.
+    pub seq: i64,
+    pub theta: Vec<f64>,
+    pub tau: u64,
+    pub y: f64,
+    pub y_var: Option<f64>,
+    /// The tag of the trial it answers (for the engine), `None` for imports.
+    pub tag: Option<String>,
+    pub created_at: i64,
+}
+
+impl ObservationRow {
+    /// Expects the observation's columns and a `tag` column (joined from its trial).
+    pub(super) fn from_row(row: &SqliteRow) -> StoreResult<Self> {
+        let tau: i64 = row.try_get("tau")?;
+        Ok(ObservationRow {
+            id: row.try_get("id")?,
+            trial_id: row.try_get("trial_id")?,
+            seq: row.try_get("seq")?,
+            theta: theta_from(row.try_get("theta")?)?,
+            tau: tau as u64,
+            y: row.try_get("y")?,
+            y_var: row.try_get("y_var")?,
+            tag: row.try_get("tag")?,
+            created_at: row.try_get("created_at")?,
+        })
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct FitRow {
+    pub id: i64,
+    /// The engine's `Fit`, as JSON.
+    pub fit: String,
+    pub fitted_at: i64,
+}
+
+/// Counts a study's summary is made of.
+#[derive(Debug, Clone, Default)]
+pub struct StudyStats {
+    pub trials: Vec<(TrialStatus, i64)>,
+    /// (τ, completed trials with that budget).
+    pub completed_by_tau: Vec<(u64, i64)>,
+    /// (τ, imported observations at that budget).
+    pub imports_by_tau: Vec<(u64, i64)>,
+}

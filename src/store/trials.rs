@@ -1,0 +1,332 @@
+//! Trials: handing them out with a lease, enqueueing the user's own, and the lease's end
+//! (heartbeat, abandon, fail; expiry is a pending trial whose lease has passed).
+
+use sqlx::SqliteConnection;
+
+use super::idempotency::{self, Idem, Written};
+use super::rows::{now_ms, theta_json, TrialRow, TrialStatus};
+use super::{Store, StoreError, StoreResult};
+
+/// A trial the engine chose.
+#[derive(Debug, Clone)]
+pub struct NewTrial {
+    pub theta: Vec<f64>,
+    pub tau: u64,
+    /// "initial" or "model".
+    pub phase: &'static str,
+    pub acquisition: Option<f64>,
+    pub tag: Option<String>,
+}
+
+/// One trial of a /suggest answer.
+#[derive(Debug, Clone)]
+pub enum Handout {
+    /// A live trial the worker already holds: given back unchanged.
+    Held(i64),
+    /// A trial the user enqueued: leased now.
+    Queued(i64),
+    New(NewTrial),
+}
+
+/// Which trials a listing shows: by state, after an id, at most `limit`.
+#[derive(Debug, Clone, Copy)]
+pub struct TrialFilter {
+    pub status: Option<TrialStatus>,
+    pub after: Option<i64>,
+    pub limit: i64,
+}
+
+const COLUMNS: &str = "id, study_id, theta, tau, state, phase, acquisition, tag, worker,
+    lease_seconds, lease_expires_at, reason, created_at, updated_at,
+    (SELECT name FROM studies WHERE studies.id = trials.study_id) AS study";
+
+pub(super) async fn ensure_study(conn: &mut SqliteConnection, study_id: i64) -> StoreResult<()> {
+    let found: Option<i64> = sqlx::query_scalar("SELECT id FROM studies WHERE id = ?")
+        .bind(study_id)
+        .fetch_optional(conn)
+        .await?;
+    found
+        .map(|_| ())
+        .ok_or_else(|| StoreError::NotFound {
+            code: "study_not_found",
+            message: "the study was deleted".into(),
+        })
+}
+
+pub(super) async fn by_id<'e, E: sqlx::SqliteExecutor<'e>>(
+    executor: E,
+    id: i64,
+) -> StoreResult<TrialRow> {
+    let row = sqlx::query(&format!("SELECT {COLUMNS} FROM trials WHERE id = ?"))
+        .bind(id)
+        .fetch_optional(executor)
+        .await?;
+    match row {
+        Some(row) => TrialRow::from_row(&row, now_ms()),
+        None => Err(StoreError::NotFound {
+            code: "trial_not_found",
+            message: format!("no trial {id}"),
+        }),
+    }
+}
+
+async fn hand_out(
+    conn: &mut SqliteConnection,
+    study_id: i64,
+    worker: Option<String>,
+    lease_seconds: i64,
+    items: Vec<Handout>,
+    idem: Option<Idem<Vec<TrialRow>>>,
+) -> StoreResult<Written<Vec<TrialRow>>> {
+    if let Some(answer) = idempotency::replayed(conn, idem.as_ref()).await? {
+        return Ok(Written::Replay(answer));
+    }
+    ensure_study(conn, study_id).await?;
+    let now = now_ms();
+    let expires = now + lease_seconds * 1000;
+    let mut ids = Vec::with_capacity(items.len());
+    for item in items {
+        let id = match item {
+            Handout::Held(id) => id,
+            Handout::Queued(id) => {
+                let done = sqlx::query(
+                    "UPDATE trials SET state = 'pending', worker = ?, lease_seconds = ?,
+                     lease_expires_at = ?, updated_at = ? WHERE id = ? AND state = 'queued'",
+                )
+                .bind(&worker)
+                .bind(lease_seconds)
+                .bind(expires)
+                .bind(now)
+                .bind(id)
+                .execute(&mut *conn)
+                .await?;
+                if done.rows_affected() != 1 {
+                    return Err(StoreError::Conflict {
+                        code: "trial_taken",
+                        message: format!("trial {id} was handed out meanwhile; retry"),
+                    });
+                }
+                id
+            }
+            Handout::New(t) => sqlx::query(
+                "INSERT INTO trials (study_id, theta, tau, state, phase, acquisition, tag, worker,
+                 lease_seconds, lease_expires_at, created_at, updated_at)
+                 VALUES (?, ?, ?, 'pending', ?, ?, ?, ?, ?, ?, ?, ?)",
+            )
+            .bind(study_id)
+            .bind(theta_json(&t.theta))
+            .bind(t.tau as i64)
+            .bind(t.phase)
+            .bind(t.acquisition)
+            .bind(&t.tag)
+            .bind(&worker)
+            .bind(lease_seconds)
+            .bind(expires)
+            .bind(now)
+            .bind(now)
+            .execute(&mut *conn)
+            .await?
+            .last_insert_rowid(),
+        };
+        ids.push(id);
+    }
+    let mut trials = Vec::with_capacity(ids.len());
+    for id in ids {
+        trials.push(by_id(&mut *conn, id).await?);
+    }
+    idempotency::record(conn, idem, &trials).await?;
+    Ok(Written::Fresh(trials))
+}
+
+async fn enqueue(
+    conn: &mut SqliteConnection,
+    study_id: i64,
+    theta: Vec<f64>,
+    tau: u64,
+    lease_seconds: i64,
+    idem: Option<Idem<TrialRow>>,
+) -> StoreResult<Written<TrialRow>> {
+    if let Some(answer) = idempotency::replayed(conn, idem.as_ref()).await? {
+        return Ok(Written::Replay(answer));
+    }
+    ensure_study(conn, study_id).await?;
+    let now = now_ms();
+    let id = sqlx::query(
+        "INSERT INTO trials (study_id, theta, tau, state, phase, lease_seconds, created_at,
+         updated_at) VALUES (?, ?, ?, 'queued', 'user', ?, ?, ?)",
+    )
+    .bind(study_id)
+    .bind(theta_json(&theta))
+    .bind(tau as i64)
+    .bind(lease_seconds)
+    .bind(now)
+    .bind(now)
+    .execute(&mut *conn)
+    .await?
+    .last_insert_rowid();
+    let trial = by_id(&mut *conn, id).await?;
+    idempotency::record(conn, idem, &trial).await?;
+    Ok(Written::Fresh(trial))
+}
+
+/// How a lease ends, or is extended.
+#[derive(Debug, Clone)]
+pub enum LeaseChange {
+    Heartbeat,
+    Abandon,
+    Fail(Option<String>),
+}
+
+async fn change_lease(
+    conn: &mut SqliteConnection,
+    id: i64,
+    change: LeaseChange,
+) -> StoreResult<TrialRow> {
+    let trial = by_id(&mut *conn, id).await?;
+    let live = match change {
+        LeaseChange::Heartbeat => trial.status == TrialStatus::Pending,
+        _ => matches!(trial.status, TrialStatus::Pending | TrialStatus::Queued),
+    };
+    if !live {
+        return Err(StoreError::Conflict {
+            code: "trial_finished",
+            message: format!(
+                "trial {id} is {}: it has no live lease to change",
+                trial.status.as_str()
+            ),
+        });
+    }
+    let now = now_ms();
+    let query = match &change {
+        LeaseChange::Heartbeat => {
+            sqlx::query("UPDATE trials SET lease_expires_at = ?, updated_at = ? WHERE id = ?")
+                .bind(now + trial.lease_seconds * 1000)
+        }
+        LeaseChange::Abandon => sqlx::query(
+            "UPDATE trials SET state = 'abandoned', lease_expires_at = ?, updated_at = ?
+             WHERE id = ?",
+        )
+        .bind(None::<i64>),
+        LeaseChange::Fail(reason) => sqlx::query(
+            "UPDATE trials SET state = 'failed', reason = ?, updated_at = ? WHERE id = ?",
+        )
+        .bind(reason.clone()),
+    };
+    query.bind(now).bind(id).execute(&mut *conn).await?;
+    by_id(conn, id).await
+}
+
+impl Store {
+    /// Leases the chosen trials to `worker` and answers them in order.
+    pub async fn hand_out(
+        &self,
+        study_id: i64,
+        worker: Option<String>,
+        lease_seconds: i64,
+        items: Vec<Handout>,
+        idem: Option<Idem<Vec<TrialRow>>>,
+    ) -> StoreResult<Written<Vec<TrialRow>>> {
+        self.writer
+            .run(move |c| {
+                Box::pin(hand_out(c, study_id, worker, lease_seconds, items, idem))
+            })
+            .await
+    }
+
+    /// Queues a trial the user chose; the next /suggest hands it out first.
+    pub async fn enqueue_trial(
+        &self,
+        study_id: i64,
+        theta: Vec<f64>,
+        tau: u64,
+        lease_seconds: i64,
+        idem: Option<Idem<TrialRow>>,
+    ) -> StoreResult<Written<TrialRow>> {
+        self.writer
+            .run(move |c| Box::pin(enqueue(c, study_id, theta, tau, lease_seconds, idem)))
+            .await
+    }
+
+    pub async fn change_lease(&self, id: i64, change: LeaseChange) -> StoreResult<TrialRow> {
+        self.writer
+            .run(move |c| Box::pin(change_lease(c, id, change)))
+            .await
+    }
+
+    pub async fn trial(&self, id: i64) -> StoreResult<TrialRow> {
+        by_id(&self.reads, id).await
+    }
+
+    /// Every trial of the study in issue order (what the engine is told).
+    pub async fn all_trials(&self, study_id: i64) -> StoreResult<Vec<TrialRow>> {
+        self.list_trials(
+            study_id,
+            TrialFilter {
+                status: None,
+                after: None,
+                limit: i64::MAX,
+            },
+        )
+        .await
+    }
+
+    pub async fn list_trials(
+        &self,
+        study_id: i64,
+        filter: TrialFilter,
+    ) -> StoreResult<Vec<TrialRow>> {
+        let now = now_ms();
+        let state_clause = match filter.status {
+            None => "",
+            Some(TrialStatus::Pending) => "AND state = 'pending' AND lease_expires_at > ?3",
+            Some(TrialStatus::Expired) => "AND state = 'pending' AND lease_expires_at <= ?3",
+            Some(_) => "AND state = ?4",
+        };
+        let rows = sqlx::query(&format!(
+            "SELECT {COLUMNS} FROM trials WHERE study_id = ?1 AND id > ?2 {state_clause}
+             ORDER BY id LIMIT ?5"
+        ))
+        .bind(study_id)
+        .bind(filter.after.unwrap_or(0))
+        .bind(now)
+        .bind(filter.status.map(TrialStatus::as_str))
+        .bind(filter.limit)
+        .fetch_all(&self.reads)
+        .await?;
+        rows.iter().map(|r| TrialRow::from_row(r, now)).collect()
+    }
+
+    /// The worker's trials whose lease is still live, oldest first.
+    pub async fn held_trials(
+        &self,
+        study_id: i64,
+        worker: &str,
+        limit: usize,
+    ) -> StoreResult<Vec<TrialRow>> {
+        let now = now_ms();
+        let rows = sqlx::query(&format!(
+            "SELECT {COLUMNS} FROM trials WHERE study_id = ? AND worker = ? AND state = 'pending'
+             AND lease_expires_at > ? ORDER BY id LIMIT ?"
+        ))
+        .bind(study_id)
+        .bind(worker)
+        .bind(now)
+        .bind(limit as i64)
+        .fetch_all(&self.reads)
+        .await?;
+        rows.iter().map(|r| TrialRow::from_row(r, now)).collect()
+    }
+
+    /// Trials the user enqueued and nobody holds yet, oldest first.
+    pub async fn queued_trials(&self, study_id: i64, limit: usize) -> StoreResult<Vec<TrialRow>> {
+        self.list_trials(
+            study_id,
+            TrialFilter {
+                status: Some(TrialStatus::Queued),
+                after: None,
+                limit: limit as i64,
+            },
+        )
+        .await
+    }
+}

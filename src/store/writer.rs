@@ -1,0 +1,198 @@
+//! Group commit: one task owns the only writing connection. It takes every job queued while
+//! the previous transaction was committing, runs each inside its own savepoint (so a refused
+//! job leaves no trace and does not disturb its neighbours), commits once, and only then
+//! answers the callers. Durable throughput grows with concurrency instead of collapsing into
+//! "database is locked".
+
+use std::future::Future;
+use std::pin::Pin;
+use std::sync::Arc;
+
+use sqlx::{Connection, SqliteConnection};
+use tokio::sync::{mpsc, oneshot, Mutex};
+use tokio::task::JoinHandle;
+
+use super::{StoreError, StoreResult};
+
+/// A future that borrows the writer's connection.
+pub type OpFuture<'c, T> = Pin<Box<dyn Future<Output = StoreResult<T>> + Send + 'c>>;
+
+/// What to tell a caller once the batch's fate is known: `None` when it committed.
+type Reply = Box<dyn FnOnce(Option<StoreError>) + Send>;
+
+trait Job: Send {
+    fn run<'c>(
+        self: Box<Self>,
+        conn: &'c mut SqliteConnection,
+    ) -> Pin<Box<dyn Future<Output = (bool, Reply)> + Send + 'c>>;
+    fn fail(self: Box<Self>, error: StoreError);
+    /// The writer ends after the batch holding this job.
+    fn is_stop(&self) -> bool {
+        false
+    }
+}
+
+struct Stop;
+
+impl Job for Stop {
+    fn run<'c>(
+        self: Box<Self>,
+        _conn: &'c mut SqliteConnection,
+    ) -> Pin<Box<dyn Future<Output = (bool, Reply)> + Send + 'c>> {
+        Box::pin(async { (true, Box::new(|_| {}) as Reply) })
+    }
+    fn fail(self: Box<Self>, _error: StoreError) {}
+    fn is_stop(&self) -> bool {
+        true
+    }
+}
+
+struct TypedJob<T, F> {
+    op: F,
+    tx: oneshot::Sender<StoreResult<T>>,
+}
+
+impl<T, F> Job for TypedJob<T, F>
+where
+    T: Send + 'static,
+    F: for<'c> FnOnce(&'c mut SqliteConnection) -> OpFuture<'c, T> + Send + 'static,
+{
+    fn run<'c>(
+        self: Box<Self>,
+        conn: &'c mut SqliteConnection,
+    ) -> Pin<Box<dyn Future<Output = (bool, Reply)> + Send + 'c>> {
+        let TypedJob { op, tx } = *self;
+        Box::pin(async move {
+            let outcome = op(conn).await;
+            let ok = outcome.is_ok();
+            let reply: Reply = Box::new(move |batch_error| {
+                let _ = tx.send(match batch_error {
+                    Some(error) => Err(error),
+                    None => outcome,
+                });
+            });
+            (ok, reply)
+        })
+    }
+
+    fn fail(self: Box<Self>, error: StoreError) {
+        let _ = self.tx.send(Err(error));
+    }
+}
+
+/// Jobs taken into one transaction at most; bounds the latency a batch adds.
+const MAX_BATCH: usize = 512;
+
+#[derive(Clone)]
+pub struct Writer {
+    jobs: mpsc::Sender<Box<dyn Job>>,
+    task: Arc<Mutex<Option<JoinHandle<()>>>>,
+}
+
+impl Writer {
+    pub fn start(conn: SqliteConnection) -> Writer {
+        let (jobs, rx) = mpsc::channel(4 * MAX_BATCH);
+        let task = tokio::spawn(run(conn, rx));
+        Writer {
+            jobs,
+            task: Arc::new(Mutex::new(Some(task))),
+        }
+    }
+
+    /// Runs `op` in the next transaction; resolves once that transaction is durable.
+    pub async fn run<T, F>(&self, op: F) -> StoreResult<T>
+    where
+        T: Send + 'static,
+        F: for<'c> FnOnce(&'c mut SqliteConnection) -> OpFuture<'c, T> + Send + 'static,
+    {
+        let (tx, rx) = oneshot::channel();
+        let closed = || StoreError::Unavailable("the writer has stopped".into());
+        self.jobs
+            .send(Box::new(TypedJob { op, tx }))
+            .await
+            .map_err(|_| closed())?;
+        rx.await.map_err(|_| closed())?
+    }
+
+    /// Commits the jobs queued so far, then stops; later writes fail as unavailable.
+    pub async fn close(&self) {
+        let task = self.task.lock().await.take();
+        if let Some(task) = task {
+            if self.jobs.send(Box::new(Stop)).await.is_ok() {
+                let _ = task.await;
+            }
+        }
+    }
+}
+
+async fn exec(conn: &mut SqliteConnection, sql: &'static str) -> StoreResult<()> {
+    sqlx::query(sql).execute(conn).await?;
+    Ok(())
+}
+
+async fn run(mut conn: SqliteConnection, mut rx: mpsc::Receiver<Box<dyn Job>>) {
+    let mut batch: Vec<Box<dyn Job>> = Vec::with_capacity(MAX_BATCH);
+    while rx.recv_many(&mut batch, MAX_BATCH).await > 0 {
+        let stop = batch.iter().any(|job| job.is_stop());
+        batch.retain(|job| !job.is_stop());
+        if !batch.is_empty() {
+            commit_batch(&mut conn, std::mem::take(&mut batch)).await;
+        }
+        if stop {
+            break;
+        }
+    }
+    let _ = conn.close().await;
+}
+
+async fn commit_batch(conn: &mut SqliteConnection, batch: Vec<Box<dyn Job>>) {
+    if let Err(error) = exec(conn, "BEGIN IMMEDIATE").await {
+        tracing::error!(%error, "cannot begin a write transaction");
+        for job in batch {
+            job.fail(error.clone());
+        }
+        return;
+    }
+    let mut replies = Vec::with_capacity(batch.len());
+    let mut broken = None;
+    let mut jobs = batch.into_iter();
+    for job in jobs.by_ref() {
+        if let Err(error) = exec(conn, "SAVEPOINT job").await {
+            broken = Some((error, Some(job)));
+            break;
+        }
+        let (ok, reply) = job.run(conn).await;
+        replies.push(reply);
+        let mut ended = Ok(());
+        if !ok {
+            ended = exec(conn, "ROLLBACK TO job").await;
+        }
+        if let Err(error) = ended.and(exec(conn, "RELEASE job").await) {
+            broken = Some((error, None));
+            break;
+        }
+    }
+    let result = match broken {
+        Some((error, job)) => {
+            if let Some(job) = job {
+                job.fail(error.clone());
+            }
+            for job in jobs {
+                job.fail(error.clone());
+            }
+            Err(error)
+        }
+        None => exec(conn, "COMMIT").await,
+    };
+    let error = match result {
+        Ok(()) => None,
+        Err(error) => {
+            tracing::error!(%error, "write transaction failed; rolled back");
+            let _ = exec(conn, "ROLLBACK").await;
+            Some(error)
+        }
+    };
+    for reply in replies {
+        reply(error.clone());
+    }
+}
