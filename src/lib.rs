@@ -4,8 +4,11 @@
 //! nothing of HTTP or SQL; `store` and `server` are a thin shell around it, and `cli` wires the
 //! commands of the `besd` binary.
 
+pub mod acquisition;
 pub mod cli;
 pub mod engine;
+pub mod gp;
+pub mod optimize;
 pub mod space;
 pub mod server;
 pub mod store;

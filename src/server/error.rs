@@ -97,6 +97,7 @@ impl From<EngineError> for AppError {
                 "the study has no observation yet: post one to /observe first",
             ),
             EngineError::Invalid(spec) => spec.into(),
+            EngineError::BadValue(..) => AppError::invalid("invalid_value", error.to_string()),
         }
     }
 }
