@@ -617,8 +617,11 @@ paths:
           format: int64
       responses:
         '200':
-          description: 'with format=csv: one row per observation, one column per parameter'
+          description: the history in id order; with format=csv one row per observation and one column per parameter
           content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ObservationList'
             text/csv:
               schema:
                 type: string

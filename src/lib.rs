@@ -9,6 +9,6 @@ pub mod cli;
 pub mod engine;
 pub mod gp;
 pub mod optimize;
-pub mod space;
 pub mod server;
+pub mod space;
 pub mod store;

@@ -14,15 +14,16 @@ pub struct StudyName(String);
 impl StudyName {
     pub fn parse(name: &str) -> Result<Self, AppError> {
         let allowed = |c: char| c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-');
-        if (1..=64).contains(&name.len()) && name.chars().all(allowed) && name != "." && name != ".."
+        if (1..=64).contains(&name.len())
+            && name.chars().all(allowed)
+            && name != "."
+            && name != ".."
         {
             Ok(StudyName(name.to_string()))
         } else {
             Err(AppError::invalid(
                 "invalid_name",
-                format!(
-                    "study name {name:?} must be 1 to 64 of A-Z a-z 0-9 . _ - and not . or .."
-                ),
+                format!("study name {name:?} must be 1 to 64 of A-Z a-z 0-9 . _ - and not . or .."),
             ))
         }
     }

@@ -117,9 +117,8 @@ impl EngineGuard {
         })
         .await;
         // A panic loses the engine; the next request rebuilds it from the database.
-        let (engine, result, fits) = joined.map_err(|e| {
-            AppError::internal(format!("the model computation failed: {e}"))
-        })?;
+        let (engine, result, fits) =
+            joined.map_err(|e| AppError::internal(format!("the model computation failed: {e}")))?;
         self.slot.engine = Some(engine);
         if !fits.is_empty() {
             let fits = fits

@@ -104,7 +104,10 @@ impl From<EngineError> for AppError {
 
 impl From<PathRejection> for AppError {
     fn from(rejection: PathRejection) -> Self {
-        AppError::not_found("not_found", format!("no such resource: {}", rejection.body_text()))
+        AppError::not_found(
+            "not_found",
+            format!("no such resource: {}", rejection.body_text()),
+        )
     }
 }
 
@@ -137,7 +140,10 @@ impl IntoResponse for AppError {
 
 /// Unknown route.
 pub async fn no_route(method: axum::http::Method, uri: axum::http::Uri) -> AppError {
-    AppError::not_found("route_not_found", format!("no route {method} {}", uri.path()))
+    AppError::not_found(
+        "route_not_found",
+        format!("no route {method} {}", uri.path()),
+    )
 }
 
 /// Known route, wrong method (axum adds the Allow header).

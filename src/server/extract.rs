@@ -20,7 +20,8 @@ pub struct JsonBody<T> {
 fn is_json(content_type: &str) -> bool {
     let essence = content_type.split(';').next().unwrap_or("").trim();
     let essence = essence.to_ascii_lowercase();
-    essence == "application/json" || (essence.starts_with("application/") && essence.ends_with("+json"))
+    essence == "application/json"
+        || (essence.starts_with("application/") && essence.ends_with("+json"))
 }
 
 impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for JsonBody<T> {
@@ -51,7 +52,10 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for JsonBody<T> {
                         format!("the body exceeds {MAX_BODY} bytes"),
                     )
                 } else {
-                    AppError::bad_request("unreadable_body", format!("cannot read the body: {error}"))
+                    AppError::bad_request(
+                        "unreadable_body",
+                        format!("cannot read the body: {error}"),
+                    )
                 }
             })?;
         let raw: Value = serde_json::from_slice(&bytes).map_err(|e| {

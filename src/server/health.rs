@@ -38,5 +38,8 @@ pub async fn healthz() -> Json<Health> {
     ),
     security((), ("bearer" = [])))]
 pub async fn spec() -> impl IntoResponse {
-    ([(header::CONTENT_TYPE, "application/yaml")], openapi::yaml())
+    (
+        [(header::CONTENT_TYPE, "application/yaml")],
+        openapi::yaml(),
+    )
 }

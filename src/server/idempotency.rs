@@ -28,7 +28,12 @@ pub struct Claim {
 
 impl Drop for Claim {
     fn drop(&mut self) {
-        let mut set = self.inflight.inflight.0.lock().expect("in-flight set poisoned");
+        let mut set = self
+            .inflight
+            .inflight
+            .0
+            .lock()
+            .expect("in-flight set poisoned");
         set.remove(&(self.key.route, self.key.key.clone()));
     }
 }
@@ -96,7 +101,10 @@ pub async fn begin(
     if !fresh {
         return Err(AppError::conflict(
             "idempotency_in_flight",
-            format!("a request with Idempotency-Key {:?} is still running", key.key),
+            format!(
+                "a request with Idempotency-Key {:?} is still running",
+                key.key
+            ),
         ));
     }
     let claim = Claim {
@@ -118,8 +126,8 @@ pub fn answer<T: Serialize>(status: u16, value: &T) -> Answer {
 }
 
 pub fn respond(answer: Answer) -> Response {
-    let status = axum::http::StatusCode::from_u16(answer.status)
-        .unwrap_or(axum::http::StatusCode::OK);
+    let status =
+        axum::http::StatusCode::from_u16(answer.status).unwrap_or(axum::http::StatusCode::OK);
     let mut response = (status, answer.body).into_response();
     response.headers_mut().insert(
         header::CONTENT_TYPE,

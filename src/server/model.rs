@@ -140,7 +140,6 @@ fn points(study: &Study, points: Vec<PointIn>) -> Result<Vec<(Vec<f64>, u64)>, A
         .collect()
 }
 
-
 #[utoipa::path(post, path = "/predict", tag = "model", request_body = PredictRequest,
     responses(
         (status = 200, description = "posterior of f", body = PredictResponse),

@@ -73,7 +73,9 @@ fn parse(study: &Study, req: ObserveRequest) -> Result<Observe, AppError> {
     match req.trial {
         Some(trial) => {
             if req.theta.is_some() {
-                return Err(form_error("with a trial, theta is the trial's: leave it out"));
+                return Err(form_error(
+                    "with a trial, theta is the trial's: leave it out",
+                ));
             }
             let results = match (req.y, req.results) {
                 (Some(y), None) => {
@@ -109,7 +111,9 @@ fn parse(study: &Study, req: ObserveRequest) -> Result<Observe, AppError> {
         }
         None => {
             if req.results.is_some() {
-                return Err(form_error("results need a trial; import one observation at a time"));
+                return Err(form_error(
+                    "results need a trial; import one observation at a time",
+                ));
             }
             let (Some(theta), Some(tau), Some(y)) = (req.theta, req.tau, req.y) else {
                 return Err(form_error(
@@ -167,7 +171,9 @@ pub async fn observe(
     let idem = begin.idem(render);
     let written = match observe {
         Observe::Trial { trial, results } => {
-            app.store.observe_trial(study.id, trial, results, idem).await
+            app.store
+                .observe_trial(study.id, trial, results, idem)
+                .await
         }
         Observe::Import(import) => app.store.import(study.id, import, idem).await,
     }?;

@@ -15,7 +15,7 @@ use super::error::{AppError, ErrorBody};
 use super::extract::{JsonBody, Path};
 use super::idempotency::{self, answer};
 use super::App;
-use crate::space::{Goal, Param, Space, StudySpec, Strategy};
+use crate::space::{Goal, Param, Space, Strategy, StudySpec};
 use crate::store::{StudyCreated, StudyRow, StudyStats, TrialStatus};
 
 pub fn router() -> Router<App> {
@@ -409,4 +409,3 @@ pub async fn study_in_body(app: &App, name: &str) -> Result<Arc<Study>, AppError
     let name = StudyName::parse(name)?;
     app.study(&name).await
 }
-

@@ -139,7 +139,11 @@ pub async fn suggest(
         }
     }
     if items.len() < count {
-        for t in app.store.queued_trials(study.id, count - items.len()).await? {
+        for t in app
+            .store
+            .queued_trials(study.id, count - items.len())
+            .await?
+        {
             items.push(Handout::Queued(t.id));
         }
     }

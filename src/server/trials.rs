@@ -308,7 +308,10 @@ pub async fn list(
     let ids: Vec<i64> = rows.iter().map(|t| t.id).collect();
     let mut results: HashMap<i64, Vec<ObservationRow>> = HashMap::new();
     for o in app.store.results_of(&ids).await? {
-        results.entry(o.trial_id.unwrap_or_default()).or_default().push(o);
+        results
+            .entry(o.trial_id.unwrap_or_default())
+            .or_default()
+            .push(o);
     }
     let trials = rows
         .iter()
@@ -316,4 +319,3 @@ pub async fn list(
         .collect();
     Ok(Json(TrialList { trials }))
 }
-

@@ -31,10 +31,11 @@ impl Store {
 
     /// The study's fits in the order they were made.
     pub async fn fits(&self, study_id: i64) -> StoreResult<Vec<FitRow>> {
-        let rows = sqlx::query("SELECT id, fit, fitted_at FROM fits WHERE study_id = ? ORDER BY id")
-            .bind(study_id)
-            .fetch_all(&self.reads)
-            .await?;
+        let rows =
+            sqlx::query("SELECT id, fit, fitted_at FROM fits WHERE study_id = ? ORDER BY id")
+                .bind(study_id)
+                .fetch_all(&self.reads)
+                .await?;
         rows.iter()
             .map(|row| {
                 Ok(FitRow {
@@ -50,9 +51,11 @@ impl Store {
 impl Store {
     /// When the study's latest fit was made.
     pub async fn latest_fit_at(&self, study_id: i64) -> StoreResult<Option<i64>> {
-        Ok(sqlx::query_scalar("SELECT MAX(fitted_at) FROM fits WHERE study_id = ?")
-            .bind(study_id)
-            .fetch_one(&self.reads)
-            .await?)
+        Ok(
+            sqlx::query_scalar("SELECT MAX(fitted_at) FROM fits WHERE study_id = ?")
+                .bind(study_id)
+                .fetch_one(&self.reads)
+                .await?,
+        )
     }
 }

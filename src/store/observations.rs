@@ -51,9 +51,9 @@ async fn insert(
     .fetch_optional(&mut *conn)
     .await?
     .ok_or_else(|| StoreError::NotFound {
-            code: "study_not_found",
-            message: "the study was deleted".into(),
-        })?;
+        code: "study_not_found",
+        message: "the study was deleted".into(),
+    })?;
     let id = sqlx::query(
         "INSERT INTO observations (study_id, trial_id, seq, theta, tau, y, y_var, created_at)
          VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
@@ -138,9 +138,16 @@ async fn observe_trial(
                 first_seq = first_seq.max(row.try_get("seq")?);
             }
             None => {
-                let (id, seq) =
-                    insert(conn, study_id, Some(trial_id), &trial.theta, tau, r.y, r.y_var)
-                        .await?;
+                let (id, seq) = insert(
+                    conn,
+                    study_id,
+                    Some(trial_id),
+                    &trial.theta,
+                    tau,
+                    r.y,
+                    r.y_var,
+                )
+                .await?;
                 ids.push(id);
                 last_new = Some(seq);
             }

@@ -121,7 +121,9 @@ impl TrialRow {
         Ok(TrialRow {
             id: row.try_get("id")?,
             study_id: row.try_get("study_id")?,
-            study: row.try_get::<Option<String>, _>("study")?.unwrap_or_default(),
+            study: row
+                .try_get::<Option<String>, _>("study")?
+                .unwrap_or_default(),
             theta: theta_from(row.try_get("theta")?)?,
             tau: tau as u64,
             status: TrialStatus::stored(&state, lease_expires_at, now)?,

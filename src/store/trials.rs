@@ -45,12 +45,10 @@ pub(super) async fn ensure_study(conn: &mut SqliteConnection, study_id: i64) -> 
         .bind(study_id)
         .fetch_optional(conn)
         .await?;
-    found
-        .map(|_| ())
-        .ok_or_else(|| StoreError::NotFound {
-            code: "study_not_found",
-            message: "the study was deleted".into(),
-        })
+    found.map(|_| ()).ok_or_else(|| StoreError::NotFound {
+        code: "study_not_found",
+        message: "the study was deleted".into(),
+    })
 }
 
 pub(super) async fn by_id<'e, E: sqlx::SqliteExecutor<'e>>(
@@ -227,9 +225,7 @@ impl Store {
         idem: Option<Idem<Vec<TrialRow>>>,
     ) -> StoreResult<Written<Vec<TrialRow>>> {
         self.writer
-            .run(move |c| {
-                Box::pin(hand_out(c, study_id, worker, lease_seconds, items, idem))
-            })
+            .run(move |c| Box::pin(hand_out(c, study_id, worker, lease_seconds, items, idem)))
             .await
     }
 

@@ -1,1 +1,13 @@
-//! placeholder
+//! The real server on port 0 with a temporary database, driven by a real HTTP client.
+
+mod helpers;
+
+mod auth;
+mod errors;
+mod idempotency;
+mod leases;
+mod observe;
+mod restart;
+mod service;
+mod studies;
+mod suggest;

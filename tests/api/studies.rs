@@ -1,0 +1,133 @@
+use reqwest::{Method, StatusCode};
+use serde_json::json;
+
+use crate::helpers::{assert_error, spawn_app};
+
+#[tokio::test]
+async fn create_fills_defaults_and_identical_repeats_are_200() {
+    let app = spawn_app().await;
+    let created = app.create_study("s1", json!({})).await;
+    assert_eq!(created["name"], "s1");
+    assert_eq!(created["costs"], json!([10.0, 30.0, 100.0]));
+    assert_eq!(created["strategy"], "besd");
+    assert_eq!(created["seed"], 0);
+    assert_eq!(created["lease_seconds"], 3600);
+    assert_eq!(created["checkpoints"], false);
+    assert_eq!(created["n_observations"], 0);
+    assert_eq!(created["cumulative_cost"], 0.0);
+    assert!(created["created_at"].as_str().unwrap().ends_with('Z'));
+
+    // The same spec with the defaults spelt out is identical.
+    let same = json!({
+        "name": "s1",
+        "space": [{"name": "x", "low": 0.0, "high": 1.0}, {"name": "y", "low": -2.0, "high": 2.0}],
+        "budgets": [10, 30, 100], "costs": [10.0, 30.0, 100.0], "goal": "minimize",
+        "strategy": "besd", "initial_design": 3, "seed": 0, "lease_seconds": 3600,
+    });
+    let (status, body) = app.post("/studies", same.clone()).await;
+    assert_eq!(status, StatusCode::OK, "{body}");
+    assert_eq!(body, created);
+
+    let mut other = same;
+    other["seed"] = json!(7);
+    assert_error(
+        &app.post("/studies", other).await,
+        StatusCode::CONFLICT,
+        "study_exists",
+    );
+}
+
+#[tokio::test]
+async fn show_list_and_delete() {
+    let app = spawn_app().await;
+    app.create_study("b", json!({})).await;
+    app.create_study("a", json!({"goal": "maximize", "task": "gw10"}))
+        .await;
+    let (status, list) = app.get("/studies").await;
+    assert_eq!(status, StatusCode::OK);
+    let names: Vec<_> = list["studies"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["name"].clone())
+        .collect();
+    assert_eq!(names, vec![json!("a"), json!("b")]);
+    let (status, a) = app.get("/studies/a").await;
+    assert_eq!(status, StatusCode::OK);
+    assert_eq!(a["task"], "gw10");
+    assert_eq!(a["goal"], "maximize");
+
+    app.suggest(json!({"study": "a", "count": 2})).await;
+    let response = app
+        .request(Method::DELETE, "/studies/a")
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(response.status(), StatusCode::NO_CONTENT);
+    assert_error(
+        &app.get("/studies/a").await,
+        StatusCode::NOT_FOUND,
+        "study_not_found",
+    );
+    assert_error(
+        &app.send(app.request(Method::DELETE, "/studies/a")).await,
+        StatusCode::NOT_FOUND,
+        "study_not_found",
+    );
+    // The name is free again, with a fresh history.
+    let again = app.create_study("a", json!({})).await;
+    assert_eq!(again["trials"]["pending"], 0);
+}
+
+#[tokio::test]
+async fn invalid_specifications_are_422() {
+    let app = spawn_app().await;
+    let base = json!({
+        "name": "ok", "space": [{"name": "x", "low": 0.0, "high": 1.0}],
+        "budgets": [1, 2], "goal": "minimize",
+    });
+    let with = |k: &str, v: serde_json::Value| {
+        let mut b = base.clone();
+        b[k] = v;
+        b
+    };
+    for (body, code) in [
+        (with("name", json!("a/b")), "invalid_name"),
+        (with("name", json!("..")), "invalid_name"),
+        (with("name", json!("x".repeat(65))), "invalid_name"),
+        (with("name", json!("")), "invalid_name"),
+        (with("budgets", json!([2, 1])), "invalid_spec"),
+        (with("budgets", json!([])), "invalid_spec"),
+        (with("costs", json!([1.0])), "invalid_spec"),
+        (with("costs", json!([1.0, -1.0])), "invalid_spec"),
+        (with("space", json!([])), "invalid_spec"),
+        (
+            with("space", json!([{"name": "x", "low": 1.0, "high": 0.0}])),
+            "invalid_spec",
+        ),
+        (with("initial_design", json!(0)), "invalid_spec"),
+        (with("lease_seconds", json!(0)), "invalid_lease"),
+        (with("goal", json!("minimise")), "invalid_request"),
+        (with("strategy", json!("magic")), "invalid_request"),
+        (with("budgets", json!([1.5, 2])), "invalid_request"),
+        (with("budgets", json!("1,2")), "invalid_request"),
+        (with("colour", json!("red")), "invalid_request"),
+    ] {
+        let answer = app.post("/studies", body.clone()).await;
+        assert_error(&answer, StatusCode::UNPROCESSABLE_ENTITY, code);
+    }
+    let mut missing = base.clone();
+    missing.as_object_mut().unwrap().remove("goal");
+    let answer = app.post("/studies", missing).await;
+    assert_error(&answer, StatusCode::UNPROCESSABLE_ENTITY, "invalid_request");
+    assert!(answer.1["error"]["message"]
+        .as_str()
+        .unwrap()
+        .contains("goal"));
+    let (_, list) = app.get("/studies").await;
+    assert_eq!(
+        list["studies"],
+        json!([]),
+        "a rejected create stores nothing"
+    );
+}
