@@ -6,6 +6,7 @@
 
 pub mod acquisition;
 pub mod cli;
+pub mod design;
 pub mod engine;
 pub mod gp;
 pub mod optimize;

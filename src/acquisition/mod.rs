@@ -1,5 +1,9 @@
-//! Acquisition functions and the recommendation.
+//! Acquisition: what to try next, and the recommendation.
 
+pub mod besd;
 pub mod ei;
+pub mod hyperband;
+pub mod kg;
 pub mod lcb;
+pub mod random;
 pub mod recommend;
