@@ -11,6 +11,7 @@ use tokio::task::JoinHandle;
 
 pub struct TestApp {
     pub base: String,
+    pub store: Store,
     pub client: reqwest::Client,
     pub dir: Arc<TempDir>,
     pub token: Option<String>,
@@ -31,13 +32,14 @@ pub async fn spawn_in(dir: Arc<TempDir>, token: Option<String>) -> TestApp {
     let store = Store::open(&db_path(&dir)).await.expect("database opens");
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let base = format!("http://{}", listener.local_addr().unwrap());
-    let app = App::new(store, token.as_deref());
+    let app = App::new(store.clone(), token.as_deref());
     let (stop, stopped) = oneshot::channel::<()>();
     let task = tokio::spawn(server::run(listener, app, async {
         let _ = stopped.await;
     }));
     TestApp {
         base,
+        store,
         client: reqwest::Client::new(),
         dir,
         token,

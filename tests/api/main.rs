@@ -11,3 +11,4 @@ mod restart;
 mod service;
 mod studies;
 mod suggest;
+mod whole_loop;
