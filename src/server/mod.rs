@@ -164,6 +164,7 @@ pub async fn run(
         .await;
     purge.abort();
     store.close().await;
+    tracing::info!("stopped: every acknowledged write is on disk");
     result
 }
 

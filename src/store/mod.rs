@@ -90,10 +90,11 @@ impl Store {
         })
     }
 
-    /// Finishes the queued writes, then closes every connection.
+    /// Finishes the queued writes, then closes every connection. The writer closes last, so
+    /// it checkpoints the WAL into the main file.
     pub async fn close(&self) {
-        self.writer.close().await;
         self.reads.close().await;
+        self.writer.close().await;
     }
 
     /// Total observations over every study (for /metrics).
