@@ -70,13 +70,18 @@ const READERS: u32 = 4;
 impl Store {
     /// Opens (creating if needed) the database file and migrates it to the current schema.
     pub async fn open(path: &Path) -> StoreResult<Store> {
+        Self::open_with_busy_timeout(path, Duration::from_secs(5)).await
+    }
+
+    /// As `open`, waiting at most `busy` for a lock another process holds on the file.
+    pub async fn open_with_busy_timeout(path: &Path, busy: Duration) -> StoreResult<Store> {
         let options = SqliteConnectOptions::from_str("sqlite:")?
             .filename(path)
             .create_if_missing(true)
             .journal_mode(SqliteJournalMode::Wal)
             .synchronous(SqliteSynchronous::Full)
             .foreign_keys(true)
-            .busy_timeout(Duration::from_secs(5))
+            .busy_timeout(busy)
             .disable_statement_logging();
         let mut conn = SqliteConnection::connect_with(&options).await?;
         sqlx::migrate!("./migrations").run(&mut conn).await?;

@@ -30,6 +30,14 @@ pub async fn spawn_with_token(token: &str) -> TestApp {
 /// A server on the database file of `dir` (so a restart can reuse it).
 pub async fn spawn_in(dir: Arc<TempDir>, token: Option<String>) -> TestApp {
     let store = Store::open(&db_path(&dir)).await.expect("database opens");
+    spawn(dir, store, token).await
+}
+
+pub async fn spawn_on_store(dir: Arc<TempDir>, store: Store) -> TestApp {
+    spawn(dir, store, None).await
+}
+
+async fn spawn(dir: Arc<TempDir>, store: Store, token: Option<String>) -> TestApp {
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let base = format!("http://{}", listener.local_addr().unwrap());
     let app = App::new(store.clone(), token.as_deref());

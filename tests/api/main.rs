@@ -9,6 +9,7 @@ mod leases;
 mod observe;
 mod restart;
 mod service;
+mod storage;
 mod studies;
 mod suggest;
 mod whole_loop;
