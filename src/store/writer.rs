@@ -146,6 +146,8 @@ async fn run(mut conn: SqliteConnection, mut rx: mpsc::Receiver<Box<dyn Job>>) {
 }
 
 async fn commit_batch(conn: &mut SqliteConnection, batch: Vec<Box<dyn Job>>) {
+    let start = std::time::Instant::now();
+    let jobs_in_batch = batch.len();
     if let Err(error) = exec(conn, "BEGIN IMMEDIATE").await {
         tracing::error!(%error, "cannot begin a write transaction");
         for job in batch {
@@ -192,6 +194,11 @@ async fn commit_batch(conn: &mut SqliteConnection, batch: Vec<Box<dyn Job>>) {
             Some(error)
         }
     };
+    tracing::trace!(
+        jobs = jobs_in_batch,
+        ms = start.elapsed().as_secs_f64() * 1e3,
+        "batch committed"
+    );
     for reply in replies {
         reply(error.clone());
     }
