@@ -19,6 +19,7 @@ mod trials;
 use std::collections::HashMap;
 use std::future::Future;
 use std::ops::Deref;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, RwLock};
 use std::time::Duration;
 
@@ -131,8 +132,11 @@ pub fn router(app: App) -> Router {
         .layer(
             TraceLayer::new_for_http()
                 .make_span_with(|request: &Request| {
+                    // Numbers the requests of this process, so a log line finds its request.
+                    static NEXT_ID: AtomicU64 = AtomicU64::new(1);
                     tracing::info_span!(
                         "request",
+                        id = NEXT_ID.fetch_add(1, Ordering::Relaxed),
                         method = %request.method(),
                         path = %request.uri().path(),
                     )

@@ -101,3 +101,26 @@ async fn metrics_count_requests_by_route_and_status() {
     assert!(text.contains("besd_suggest_compute_seconds_count 0"));
     assert!(text.contains("besd_observations_stored 0"));
 }
+
+#[tokio::test]
+async fn the_healthcheck_command_checks_a_live_server() {
+    let app = spawn_app().await;
+    let addr = app.base.trim_start_matches("http://").to_string();
+    let check = |addr: String| {
+        tokio::task::spawn_blocking(move || {
+            std::process::Command::new(env!("CARGO_BIN_EXE_besd"))
+                .args(["healthcheck", "--addr", &addr])
+                .output()
+                .expect("besd healthcheck runs")
+        })
+    };
+    let up = check(addr).await.unwrap();
+    assert!(up.status.success(), "{up:?}");
+    assert_eq!(String::from_utf8_lossy(&up.stdout), "ok\n");
+    app.stop().await;
+    let free = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let closed = free.local_addr().unwrap().to_string();
+    drop(free);
+    let down = check(closed).await.unwrap();
+    assert_eq!(down.status.code(), Some(1), "{down:?}");
+}
