@@ -1185,11 +1185,13 @@ components:
           - integer
           - 'null'
           format: int64
-          description: Default lease of a handed-out trial (default 3600).
-          minimum: 0
+          description: Default lease of a handed-out trial in seconds (default 3600; 1 s to a year).
+          maximum: 31536000
+          minimum: 1
         name:
           type: string
           description: '`[A-Za-z0-9._-]{1,64}`, not `.` or `..`.'
+          pattern: ^[A-Za-z0-9._-]{1,64}$
         seed:
           type:
           - integer
@@ -1692,14 +1694,16 @@ components:
           - 'null'
           format: int64
           description: How many trials (1–100, default 1).
-          minimum: 0
+          maximum: 100
+          minimum: 1
         lease_seconds:
           type:
           - integer
           - 'null'
           format: int64
-          description: This call's lease instead of the study's.
-          minimum: 0
+          description: This call's lease instead of the study's (1 s to a year).
+          maximum: 31536000
+          minimum: 1
         study:
           type: string
         worker:

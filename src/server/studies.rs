@@ -66,6 +66,7 @@ pub enum TaskName {
 #[serde(deny_unknown_fields)]
 pub struct CreateStudy {
     /// `[A-Za-z0-9._-]{1,64}`, not `.` or `..`.
+    #[schema(pattern = "^[A-Za-z0-9._-]{1,64}$")]
     pub name: String,
     pub space: Vec<ParamSpec>,
     /// Strictly increasing positive integers τ₁ < … < τ_max.
@@ -78,7 +79,8 @@ pub struct CreateStudy {
     pub initial_design: Option<usize>,
     /// Default 0, so identical creates match.
     pub seed: Option<u64>,
-    /// Default lease of a handed-out trial (default 3600).
+    /// Default lease of a handed-out trial in seconds (default 3600; 1 s to a year).
+    #[schema(minimum = 1, maximum = 31536000)]
     pub lease_seconds: Option<u64>,
     /// One run to τ_max reports every smaller budget it passes (default false).
     pub checkpoints: Option<bool>,

@@ -33,8 +33,10 @@ pub struct SuggestRequest {
     /// Who runs the trials: a worker that holds live trials gets those back first.
     pub worker: Option<String>,
     /// How many trials (1–100, default 1).
+    #[schema(minimum = 1, maximum = 100)]
     pub count: Option<u64>,
-    /// This call's lease instead of the study's.
+    /// This call's lease instead of the study's (1 s to a year).
+    #[schema(minimum = 1, maximum = 31536000)]
     pub lease_seconds: Option<u64>,
 }
 
