@@ -944,8 +944,9 @@ paths:
         content:
           application/json:
             schema:
-              $ref: '#/components/schemas/FailRequest'
-        required: true
+              oneOf:
+              - type: 'null'
+              - $ref: '#/components/schemas/FailRequest'
       responses:
         '200':
           description: 'failed: no longer a fantasy'
@@ -1254,6 +1255,7 @@ components:
           description: What went wrong and why, for a person.
     FailRequest:
       type: object
+      description: 'The body is optional: a bare POST fails the trial without a reason.'
       properties:
         reason:
           type:

@@ -223,6 +223,7 @@ pub async fn abandon(
     change(&app, id, LeaseChange::Abandon).await
 }
 
+/// The body is optional: a bare POST fails the trial without a reason.
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct FailRequest {
@@ -230,7 +231,7 @@ pub struct FailRequest {
     pub reason: Option<String>,
 }
 
-#[utoipa::path(post, operation_id = "fail_trial", path = "/trials/{id}/fail", tag = "trials", request_body = FailRequest,
+#[utoipa::path(post, operation_id = "fail_trial", path = "/trials/{id}/fail", tag = "trials", request_body = Option<FailRequest>,
     params(("id" = i64, Path, description = "trial id")),
     responses(
         (status = 200, description = "failed: no longer a fantasy", body = TrialView),
@@ -247,9 +248,9 @@ pub struct FailRequest {
 pub async fn fail(
     State(app): State<App>,
     Path(id): Path<i64>,
-    body: JsonBody<FailRequest>,
+    body: Option<JsonBody<FailRequest>>,
 ) -> Result<Json<TrialView>, AppError> {
-    let reason = body.value.reason;
+    let reason = body.and_then(|b| b.value.reason);
     if reason.as_ref().is_some_and(|r| r.chars().count() > 2000) {
         return Err(AppError::invalid(
             "invalid_reason",

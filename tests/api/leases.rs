@@ -73,6 +73,11 @@ async fn abandon_and_fail_end_a_lease() {
     assert_eq!(status, StatusCode::OK);
     assert_eq!(failed["state"], "failed");
     assert_eq!(failed["reason"], "out of memory");
+    let bare = app
+        .send(app.request(reqwest::Method::POST, &format!("/trials/{}/fail", ids[2])))
+        .await;
+    assert_eq!(bare.0, StatusCode::OK, "{}", bare.1);
+    assert_eq!(bare.1["reason"], serde_json::Value::Null);
     for (path, id) in [("abandon", ids[0]), ("fail", ids[1]), ("heartbeat", ids[1])] {
         assert_error(
             &app.post(&format!("/trials/{id}/{path}"), json!({})).await,
