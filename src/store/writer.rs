@@ -5,9 +5,11 @@
 //! "database is locked".
 
 use std::future::Future;
+use std::panic::AssertUnwindSafe;
 use std::pin::Pin;
 use std::sync::Arc;
 
+use futures_util::FutureExt;
 use sqlx::{Connection, SqliteConnection};
 use tokio::sync::{mpsc, oneshot, Mutex};
 use tokio::task::JoinHandle;
@@ -106,7 +108,7 @@ impl Writer {
         F: for<'c> FnOnce(&'c mut SqliteConnection) -> OpFuture<'c, T> + Send + 'static,
     {
         let (tx, rx) = oneshot::channel();
-        let closed = || StoreError::Unavailable("the writer has stopped".into());
+        let closed = || StoreError::Unavailable("the write was lost: the writer stopped".into());
         self.jobs
             .send(Box::new(TypedJob { op, tx }))
             .await
@@ -163,8 +165,19 @@ async fn commit_batch(conn: &mut SqliteConnection, batch: Vec<Box<dyn Job>>) {
             broken = Some((error, Some(job)));
             break;
         }
-        let (ok, reply) = job.run(conn).await;
-        replies.push(reply);
+        // A bug in one job must not take the only writer down with it: its caller loses the
+        // answer (503) and the savepoint undoes whatever it had done.
+        let ran = AssertUnwindSafe(job.run(conn)).catch_unwind().await;
+        let ok = match ran {
+            Ok((ok, reply)) => {
+                replies.push(reply);
+                ok
+            }
+            Err(_) => {
+                tracing::error!("a write job panicked; rolled back");
+                false
+            }
+        };
         let mut ended = Ok(());
         if !ok {
             ended = exec(conn, "ROLLBACK TO job").await;
@@ -201,5 +214,71 @@ async fn commit_batch(conn: &mut SqliteConnection, batch: Vec<Box<dyn Job>>) {
     );
     for reply in replies {
         reply(error.clone());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use sqlx::Connection;
+
+    use super::*;
+
+    async fn insert(w: &Writer, x: i64) -> StoreResult<()> {
+        w.run(move |c| {
+            Box::pin(async move {
+                sqlx::query("INSERT INTO t (x) VALUES (?)")
+                    .bind(x)
+                    .execute(&mut *c)
+                    .await?;
+                Ok(())
+            })
+        })
+        .await
+    }
+
+    /// Jobs of one batch succeed or fail alone, and a panicking job leaves the writer alive.
+    #[tokio::test]
+    async fn jobs_fail_alone_and_panics_do_not_stop_the_writer() {
+        let mut conn = SqliteConnection::connect("sqlite::memory:").await.unwrap();
+        sqlx::query("CREATE TABLE t (x INTEGER UNIQUE)")
+            .execute(&mut conn)
+            .await
+            .unwrap();
+        let w = Writer::start(conn);
+        let panicking = w.run(|c| {
+            Box::pin(async move {
+                sqlx::query("INSERT INTO t (x) VALUES (99)")
+                    .execute(&mut *c)
+                    .await?;
+                if c.ping().await.is_ok() {
+                    panic!("a bug in a job");
+                }
+                Ok(())
+            })
+        });
+        let (a, dup, b, p) = tokio::join!(insert(&w, 1), insert(&w, 1), insert(&w, 2), panicking);
+        assert!(a.is_ok() && b.is_ok());
+        assert!(dup.is_err(), "the unique index refuses the second 1");
+        assert!(matches!(p, Err(StoreError::Unavailable(_))));
+        let rows: Vec<i64> = w
+            .run(|c| {
+                Box::pin(async move {
+                    Ok(sqlx::query_scalar("SELECT x FROM t ORDER BY x")
+                        .fetch_all(&mut *c)
+                        .await?)
+                })
+            })
+            .await
+            .unwrap();
+        assert_eq!(
+            rows,
+            vec![1, 2],
+            "the refused and the panicking jobs left nothing"
+        );
+        w.close().await;
+        assert!(
+            insert(&w, 3).await.is_err(),
+            "a closed writer takes no more jobs"
+        );
     }
 }
