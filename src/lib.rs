@@ -11,4 +11,6 @@ pub mod engine;
 pub mod gp;
 pub mod optimize;
 pub mod rl;
+pub mod server;
 pub mod space;
+pub mod store;

@@ -4,6 +4,9 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+pub mod healthcheck;
+pub mod openapi;
+pub mod serve;
 pub mod simulate;
 
 /// What a subcommand can fail with: a usage error (exit status 2) or anything else (1).
@@ -34,14 +37,23 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Run the optimisation service (HTTP + SQLite).
+    Serve(serve::ServeArgs),
     /// Score one subgoal design on one environment of a simulated task.
     Simulate(simulate::Args),
+    /// Print the OpenAPI document the server serves.
+    Openapi,
+    /// Exit 0 when a server's /healthz answers (for container health checks).
+    Healthcheck(healthcheck::HealthcheckArgs),
 }
 
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let result: Result<(), CliError> = match cli.command {
+        Command::Serve(args) => serve::run(args),
         Command::Simulate(args) => simulate::run(args),
+        Command::Openapi => openapi::run(),
+        Command::Healthcheck(args) => healthcheck::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

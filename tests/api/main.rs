@@ -1,0 +1,15 @@
+//! The real server on port 0 with a temporary database, driven by a real HTTP client.
+
+mod helpers;
+
+mod auth;
+mod errors;
+mod idempotency;
+mod leases;
+mod observe;
+mod restart;
+mod service;
+mod storage;
+mod studies;
+mod suggest;
+mod whole_loop;
