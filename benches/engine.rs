@@ -1,4 +1,5 @@
-//! Engine speed (issue 3): d = 4, 3 budgets, default settings.
+//! Engine speed (issue 3): d = 4, 3 budgets, default settings; the histories are checkpointed
+//! runs (each θ observed at all three budgets), as the simulated workers produce them.
 //! - one BESD suggestion at n = 200 and n = 2000 (model already fitted),
 //! - one MAP refit at n = 200,
 //! - one recommendation at n = 200 (argmax of the mean; the gain-per-cost figure is cached per n
@@ -7,7 +8,7 @@
 use std::hint::black_box;
 use std::time::Duration;
 
-use besd::engine::{Engine, Observation, Settings, Trial};
+use besd::engine::{Engine, Observation, Settings, Trial, FIT_RANDOM_STARTS};
 use besd::gp::hyper::{fit, FitData};
 use besd::space::{Goal, Param, Space, Strategy, StudySpec};
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -45,8 +46,13 @@ fn score(theta: &[f64], tau: u64, rng: &mut impl Rng) -> f64 {
 fn engine_with(n: usize) -> Engine {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(n as u64);
     let mut e = Engine::new(spec()).with_settings(Settings::default());
+    let mut theta: Vec<f64> = Vec::new();
     for i in 0..n {
-        let theta: Vec<f64> = (0..D).map(|_| rng.random::<f64>() * 9.0).collect();
+        // As the simulated workers report: one run per θ, a result at every budget it passes.
+        if i % 3 == 0 {
+            theta = (0..D).map(|_| rng.random::<f64>() * 9.0).collect();
+        }
+        let theta = theta.clone();
         let tau = BUDGETS[i % 3];
         let y = score(&theta, tau, &mut rng);
         e.observe(Observation {
@@ -89,7 +95,14 @@ fn benches(c: &mut Criterion) {
     g.bench_function("refit_n200", |b| {
         b.iter(|| {
             let mut r = Xoshiro256PlusPlus::seed_from_u64(1);
-            black_box(fit(&data, &[9.0; D], 1000.0, 1e-8, 3, &mut r))
+            black_box(fit(
+                &data,
+                &[9.0; D],
+                1000.0,
+                1e-8,
+                FIT_RANDOM_STARTS,
+                &mut r,
+            ))
         })
     });
     let mut e2000 = engine_with(2000);
