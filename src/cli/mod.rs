@@ -4,6 +4,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+pub mod bench_load;
 pub mod healthcheck;
 pub mod openapi;
 pub mod serve;
@@ -42,6 +43,8 @@ pub enum Command {
     Openapi,
     /// Exit 0 when a server's /healthz answers (for container health checks).
     Healthcheck(healthcheck::HealthcheckArgs),
+    /// Measure the service under load over loopback: observe throughput, latencies, baseline.
+    BenchLoad(bench_load::BenchLoadArgs),
 }
 
 pub fn main() -> ExitCode {
@@ -50,6 +53,7 @@ pub fn main() -> ExitCode {
         Command::Serve(args) => serve::run(args),
         Command::Openapi => openapi::run(),
         Command::Healthcheck(args) => healthcheck::run(args),
+        Command::BenchLoad(args) => bench_load::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
