@@ -14,3 +14,4 @@ mod storage;
 mod studies;
 mod suggest;
 mod whole_loop;
+mod worker_faults;
