@@ -24,7 +24,7 @@ trait Job: Send {
     fn run<'c>(
         self: Box<Self>,
         conn: &'c mut SqliteConnection,
-    ) -> Pin<Box<dyn Future<Output = (bool, Reply)> + Send + 'c>>;
+    ) -> Pin<Box<dyn Future<Output = (Option<StoreError>, Reply)> + Send + 'c>>;
     fn fail(self: Box<Self>, error: StoreError);
     /// The writer ends after the batch holding this job.
     fn is_stop(&self) -> bool {
@@ -38,8 +38,8 @@ impl Job for Stop {
     fn run<'c>(
         self: Box<Self>,
         _conn: &'c mut SqliteConnection,
-    ) -> Pin<Box<dyn Future<Output = (bool, Reply)> + Send + 'c>> {
-        Box::pin(async { (true, Box::new(|_| {}) as Reply) })
+    ) -> Pin<Box<dyn Future<Output = (Option<StoreError>, Reply)> + Send + 'c>> {
+        Box::pin(async { (None, Box::new(|_| {}) as Reply) })
     }
     fn fail(self: Box<Self>, _error: StoreError) {}
     fn is_stop(&self) -> bool {
@@ -60,18 +60,18 @@ where
     fn run<'c>(
         self: Box<Self>,
         conn: &'c mut SqliteConnection,
-    ) -> Pin<Box<dyn Future<Output = (bool, Reply)> + Send + 'c>> {
+    ) -> Pin<Box<dyn Future<Output = (Option<StoreError>, Reply)> + Send + 'c>> {
         let TypedJob { op, tx } = *self;
         Box::pin(async move {
             let outcome = op(conn).await;
-            let ok = outcome.is_ok();
+            let refused = outcome.as_ref().err().cloned();
             let reply: Reply = Box::new(move |batch_error| {
                 let _ = tx.send(match batch_error {
                     Some(error) => Err(error),
                     None => outcome,
                 });
             });
-            (ok, reply)
+            (refused, reply)
         })
     }
 
@@ -163,11 +163,13 @@ async fn commit_batch(conn: &mut SqliteConnection, batch: Vec<Box<dyn Job>>) {
             broken = Some((error, Some(job)));
             break;
         }
-        let (ok, reply) = job.run(conn).await;
+        let (refused, reply) = job.run(conn).await;
         replies.push(reply);
         let mut ended = Ok(());
-        if !ok {
-            ended = exec(conn, "ROLLBACK TO job").await;
+        if let Some(cause) = refused {
+            // SQLite rolls the whole transaction back itself on some errors (a full disk,
+            // I/O): the savepoint is gone then, and the job's own error is the one to report.
+            ended = exec(conn, "ROLLBACK TO job").await.map_err(|_| cause);
         }
         if let Err(error) = ended.and(exec(conn, "RELEASE job").await) {
             broken = Some((error, None));
