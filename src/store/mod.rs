@@ -119,6 +119,21 @@ impl Store {
 }
 
 impl Store {
+    /// Fault injection for tests: runs a PRAGMA on the writing connection, e.g.
+    /// `query_only = ON` (a database turned read-only) or `max_page_count = N` (a full disk).
+    #[doc(hidden)]
+    pub async fn writer_pragma(&self, pragma: &str) -> StoreResult<()> {
+        let sql = format!("PRAGMA {pragma}");
+        self.writer
+            .run(move |c| {
+                Box::pin(async move {
+                    sqlx::query(&sql).execute(c).await?;
+                    Ok(())
+                })
+            })
+            .await
+    }
+
     /// Writes a consistent copy of the whole database to `path` (a backup), while serving.
     pub async fn snapshot(&self, path: &Path) -> StoreResult<()> {
         let path = path.to_str().ok_or_else(|| {
