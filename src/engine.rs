@@ -1,6 +1,20 @@
 //! The study engine: one per study, used by the server and by the experiment runner alike.
 //! It holds the spec, the history and the model cache, and answers suggest / observe /
-//! recommend / predict / acquisition / model as pure functions of those.
+//! recommend / predict / acquisition / model as pure functions of those (and of the trials
+//! passed to `suggest`).
+//!
+//! The model (DESIGN §3): the first `cap` observations (only those at τ_max for ei / lcb, whose
+//! GP is on θ alone). Below the first refit threshold (n < 5) the hyperparameters sit at their
+//! prior centres; from then on each threshold of n (5, 10, 15, 20, then every 10 %) gets one MAP
+//! fit on the observations up to it, seeded from (seed, n), made once, handed out by
+//! `take_new_fits` and accepted back by `restore_fit`; between thresholds observations are
+//! appended to the Cholesky factor in O(n²), lazily, on the next request that needs the model.
+//!
+//! Suggestions: the initial design first (a Latin hypercube extended by further hypercubes while
+//! results are awaited; not for hyperband, whose first rungs are hypercubes), then the strategy — besd, ei and lcb maximise their acquisition with the
+//! pending trials and the earlier picks of the same call as kriging-believer fantasies;
+//! hyperband and random follow the schedules of `acquisition::{hyperband, random}`, rebuilt from
+//! the trials' tags. Randomness is seeded from (seed, n, trials.len()).
 
 use std::collections::BTreeMap;
 
@@ -13,9 +27,9 @@ use crate::acquisition::besd::{Besd, Budget};
 use crate::acquisition::hyperband::{HbTrial, Hyperband};
 use crate::acquisition::kg::Kg;
 use crate::acquisition::random::RandomSearch;
-use crate::acquisition::recommend::{best_mean, uniform_points, Effort as RecommendEffort};
+use crate::acquisition::recommend::{best_mean, Effort as RecommendEffort};
 use crate::acquisition::{ei, lcb};
-use crate::design::SpaceFilling;
+use crate::design::{latin_hypercube, SpaceFilling};
 use crate::gp::hyper::{self, FitData, Priors};
 use crate::gp::kernel::{normalised_s, Hyper, Kernel};
 use crate::gp::posterior::Posterior;
@@ -433,7 +447,7 @@ impl Engine {
         let observed = self.observed_thetas(post, post.n());
         let best = ei::incumbent(post, tm, sign, &observed);
         let (lo, hi) = self.bounds();
-        let mut cands = uniform_points(&lo, &hi, self.settings.screen, rng);
+        let mut cands = latin_hypercube(self.settings.screen, &lo, &hi, rng);
         cands.extend(observed);
         let (theta, v) = maximize_screened(
             |x| ei::ei(post, x, tm, sign, best),
@@ -453,7 +467,7 @@ impl Engine {
         let tm = tau_max as f64;
         let sign = self.spec.goal.sign();
         let (lo, hi) = self.bounds();
-        let mut cands = uniform_points(&lo, &hi, self.settings.screen, rng);
+        let mut cands = latin_hypercube(self.settings.screen, &lo, &hi, rng);
         cands.extend(self.observed_thetas(post, post.n()));
         let (theta, v) = maximize_screened(
             |x| lcb::lcb(post, x, tm, sign),
@@ -596,13 +610,13 @@ impl Engine {
     }
 
     /// Θ′ without the candidate: the observed and pending θs (all in `post`), the current
-    /// recommendation, and the best L of 2L uniform points by posterior mean at τ_max.
+    /// recommendation, and the best L of a 2L-point Latin hypercube by posterior mean at τ_max.
     fn theta_prime(&self, post: &Posterior, rng: &mut Xoshiro256PlusPlus) -> Vec<Vec<f64>> {
         let (lo, hi) = self.bounds();
         let sign = self.spec.goal.sign();
         let tm = self.spec.space.tau_max() as f64;
         let l = self.settings.theta_prime;
-        let mut pool: Vec<(f64, Vec<f64>)> = uniform_points(&lo, &hi, 2 * l, rng)
+        let mut pool: Vec<(f64, Vec<f64>)> = latin_hypercube(2 * l, &lo, &hi, rng)
             .into_iter()
             .map(|t| (sign * post.mean(&t, tm), t))
             .collect();
@@ -624,7 +638,7 @@ impl Engine {
         }
     }
 
-    /// The best (θ, τ) by gain per cost: every budget screened at random θs, the best pairs
+    /// The best (θ, τ) by gain per cost: every budget screened on a Latin hypercube, the best pairs
     /// refined by L-BFGS-B with the analytic gradient.
     fn best_besd(
         &self,
@@ -636,7 +650,7 @@ impl Engine {
         let budgets = self.acq_budgets(model, post);
         let besd = Besd::new(post, self.spec.goal.sign(), &prime, true, budgets.clone());
         let (lo, hi) = self.bounds();
-        let cands = uniform_points(&lo, &hi, self.screen_count(post.n()), rng);
+        let cands = latin_hypercube(self.screen_count(post.n()), &lo, &hi, rng);
         let lines = prime.len() + 1;
         let scores: Vec<Vec<f64>> = cands
             .par_chunks(SCREEN_BATCH)
@@ -1383,5 +1397,53 @@ mod tests {
         let r = e.recommend().unwrap();
         assert_eq!(r.mean, sums[0]);
         assert_eq!(r.std, None);
+    }
+
+    #[test]
+    fn the_model_holds_at_most_cap_observations() {
+        let settings = Settings { cap: 10, ..small() };
+        let mut e = Engine::new(spec(Strategy::Besd, false)).with_settings(settings);
+        feed(&mut e, 10, 3);
+        let before = e.predict(&[(vec![0.4, 1.1], 100)]).unwrap();
+        feed(&mut e, 5, 4);
+        assert_eq!(e.n(), 15);
+        assert_eq!(e.model().unwrap().n, 10);
+        assert_eq!(e.predict(&[(vec![0.4, 1.1], 100)]).unwrap(), before);
+    }
+
+    /// Degenerate histories (one θ over and over, constant y, y_var = 0, huge |y|) still give
+    /// finite answers everywhere: no NaN and no failed factorisation reaches a caller.
+    #[test]
+    fn degenerate_histories_give_finite_answers() {
+        for (y0, spread) in [(3.0, 0.0), (1e12, 0.0), (-1e12, 1e9), (0.0, 1e-300)] {
+            let mut e = Engine::new(spec(Strategy::Besd, false)).with_settings(small());
+            for i in 0..12 {
+                e.observe(Observation {
+                    theta: vec![0.5, 1.0],
+                    tau: [10, 30, 100][i % 3],
+                    y: y0 + spread * (i as f64),
+                    y_var: Some(0.0),
+                    tag: None,
+                })
+                .unwrap();
+            }
+            let m = e.model().unwrap();
+            assert!(
+                m.signal_variance.is_finite() && m.signal_variance > 0.0,
+                "{m:?}"
+            );
+            let s = e.suggest(2, &[]).unwrap();
+            assert!(
+                s.iter().all(|s| s.acquisition.is_some_and(f64::is_finite)),
+                "{s:?}"
+            );
+            let r = e.recommend().unwrap();
+            assert!(
+                r.mean.is_finite() && r.std.is_some_and(f64::is_finite),
+                "{r:?}"
+            );
+            let (mean, var) = e.predict(&[(vec![0.1, 0.2], 10)]).unwrap();
+            assert!(mean[0].is_finite() && var[0].is_finite() && var[0] >= 0.0);
+        }
     }
 }
