@@ -26,7 +26,7 @@ trait Job: Send {
     fn run<'c>(
         self: Box<Self>,
         conn: &'c mut SqliteConnection,
-    ) -> Pin<Box<dyn Future<Output = (bool, Reply)> + Send + 'c>>;
+    ) -> Pin<Box<dyn Future<Output = (Option<StoreError>, Reply)> + Send + 'c>>;
     fn fail(self: Box<Self>, error: StoreError);
     /// The writer ends after the batch holding this job.
     fn is_stop(&self) -> bool {
@@ -40,8 +40,8 @@ impl Job for Stop {
     fn run<'c>(
         self: Box<Self>,
         _conn: &'c mut SqliteConnection,
-    ) -> Pin<Box<dyn Future<Output = (bool, Reply)> + Send + 'c>> {
-        Box::pin(async { (true, Box::new(|_| {}) as Reply) })
+    ) -> Pin<Box<dyn Future<Output = (Option<StoreError>, Reply)> + Send + 'c>> {
+        Box::pin(async { (None, Box::new(|_| {}) as Reply) })
     }
     fn fail(self: Box<Self>, _error: StoreError) {}
     fn is_stop(&self) -> bool {
@@ -62,18 +62,18 @@ where
     fn run<'c>(
         self: Box<Self>,
         conn: &'c mut SqliteConnection,
-    ) -> Pin<Box<dyn Future<Output = (bool, Reply)> + Send + 'c>> {
+    ) -> Pin<Box<dyn Future<Output = (Option<StoreError>, Reply)> + Send + 'c>> {
         let TypedJob { op, tx } = *self;
         Box::pin(async move {
             let outcome = op(conn).await;
-            let ok = outcome.is_ok();
+            let refused = outcome.as_ref().err().cloned();
             let reply: Reply = Box::new(move |batch_error| {
                 let _ = tx.send(match batch_error {
                     Some(error) => Err(error),
                     None => outcome,
                 });
             });
-            (ok, reply)
+            (refused, reply)
         })
     }
 
@@ -168,19 +168,21 @@ async fn commit_batch(conn: &mut SqliteConnection, batch: Vec<Box<dyn Job>>) {
         // A bug in one job must not take the only writer down with it: its caller loses the
         // answer (503) and the savepoint undoes whatever it had done.
         let ran = AssertUnwindSafe(job.run(conn)).catch_unwind().await;
-        let ok = match ran {
-            Ok((ok, reply)) => {
+        let refused = match ran {
+            Ok((refused, reply)) => {
                 replies.push(reply);
-                ok
+                refused
             }
             Err(_) => {
                 tracing::error!("a write job panicked; rolled back");
-                false
+                Some(StoreError::Unavailable("a write job panicked".into()))
             }
         };
         let mut ended = Ok(());
-        if !ok {
-            ended = exec(conn, "ROLLBACK TO job").await;
+        if let Some(cause) = refused {
+            // SQLite rolls the whole transaction back itself on some errors (a full disk,
+            // I/O): the savepoint is gone then, and the job's own error is the one to report.
+            ended = exec(conn, "ROLLBACK TO job").await.map_err(|_| cause);
         }
         if let Err(error) = ended.and(exec(conn, "RELEASE job").await) {
             broken = Some((error, None));

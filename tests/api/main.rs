@@ -3,6 +3,7 @@
 mod helpers;
 
 mod auth;
+mod concurrency;
 mod errors;
 mod idempotency;
 mod leases;
@@ -13,3 +14,4 @@ mod storage;
 mod studies;
 mod suggest;
 mod whole_loop;
+mod worker_faults;
