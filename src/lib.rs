@@ -5,5 +5,6 @@
 //! commands of the `besd` binary.
 
 pub mod cli;
+pub mod engine;
 pub mod rl;
 pub mod space;
