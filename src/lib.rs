@@ -6,5 +6,7 @@
 
 pub mod cli;
 pub mod engine;
+pub mod experiment;
 pub mod rl;
 pub mod space;
+pub mod worker;

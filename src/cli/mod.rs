@@ -4,6 +4,9 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+pub mod experiment;
+pub mod worker;
+
 /// What a subcommand can fail with: a usage error (exit status 2) or anything else (1).
 #[derive(Debug, thiserror::Error)]
 pub enum CliError {
@@ -31,11 +34,19 @@ pub struct Cli {
 }
 
 #[derive(Debug, Subcommand)]
-pub enum Command {}
+pub enum Command {
+    /// Serve a study with simulated trials: suggest, simulate, observe.
+    Worker(worker::Args),
+    /// Reproduce the paper's Figure 2 and Table 1.
+    Experiment(experiment::Args),
+}
 
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
-    let result: Result<(), CliError> = match cli.command {};
+    let result: Result<(), CliError> = match cli.command {
+        Command::Worker(args) => worker::run(args),
+        Command::Experiment(args) => experiment::run(args),
+    };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(CliError::Usage(message)) => {

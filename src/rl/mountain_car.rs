@@ -88,8 +88,7 @@ const NTH3: [[u8; 3]; 8] = [
 #[inline(always)]
 fn choose3(q: [f32; 3], bits: u64, explore: bool) -> usize {
     let m = q[0].max(q[1]).max(q[2]);
-    let ties =
-        usize::from(q[0] == m) | usize::from(q[1] == m) << 1 | usize::from(q[2] == m) << 2;
+    let ties = usize::from(q[0] == m) | usize::from(q[1] == m) << 1 | usize::from(q[2] == m) << 2;
     let mask = if explore { 7 } else { ties };
     NTH3[mask][Draw::pick(bits, (mask as u32).count_ones())] as usize
 }

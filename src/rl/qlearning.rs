@@ -263,7 +263,10 @@ mod tests {
             blow += usize::from(Draw::blows(b, wind));
         }
         // sd(ε count) = sqrt(n·0.16) = 400; sd(wind count) = sqrt(n·0.0291) ≈ 171.
-        assert!((explore as f64 - 0.2 * n as f64).abs() < 2000.0, "{explore}");
+        assert!(
+            (explore as f64 - 0.2 * n as f64).abs() < 2000.0,
+            "{explore}"
+        );
         assert!((blow as f64 - 0.03 * n as f64).abs() < 900.0, "{blow}");
         assert_eq!(Draw::wind_threshold(1.0), 1 << 26);
         assert!((0..1000).all(|_| !Draw::blows(rng.next_u64(), Draw::wind_threshold(0.0))));
@@ -323,6 +326,8 @@ mod tests {
         let want = 0.11 * shaping;
         let got = agent.q()[0][a];
         assert!((got as f64 - want).abs() < 1e-7, "{got} vs {want}");
-        assert!((boyan_alpha(0.11, 100.0, 10) - 0.11 * 100.0 / (100.0 + 10f64.powf(1.1))).abs() < 1e-15);
+        assert!(
+            (boyan_alpha(0.11, 100.0, 10) - 0.11 * 100.0 / (100.0 + 10f64.powf(1.1))).abs() < 1e-15
+        );
     }
 }

@@ -227,7 +227,11 @@ mod tests {
 
     #[test]
     fn generated_maps_equal_the_authors_files() {
-        for (task, dir) in [(Task::Gw10, "gw10"), (Task::Gw20, "gw20"), (Task::Key, "key")] {
+        for (task, dir) in [
+            (Task::Gw10, "gw10"),
+            (Task::Gw20, "gw20"),
+            (Task::Key, "key"),
+        ] {
             for i in 0..task.map_count() {
                 assert_eq!(task.map(i).unwrap(), fixture(dir, i), "{dir} map {i}");
             }
@@ -303,7 +307,9 @@ mod tests {
             Task::Mc.grid_env(0, 0.0),
             Err(RlError::NotAGrid(_))
         ));
-        assert!(Task::Mc.check_env(&Env::Grid { map: 0, wind: 0.0 }).is_err());
+        assert!(Task::Mc
+            .check_env(&Env::Grid { map: 0, wind: 0.0 })
+            .is_err());
         assert!(Task::Gw10
             .check_env(&Env::MountainCar {
                 start_x: -0.5,

@@ -1,0 +1,361 @@
+//! Figure 2 for one task: the mean test-set steps of each algorithm's recommendation against
+//! the cumulative cost, with a band of ± 2 standard errors of the mean over seeds, and the
+//! plain agent as a dashed level. Written as SVG and as PNG; the PNG's text is drawn with
+//! DejaVu Sans embedded in the binary (no system font lookup, no download).
+
+use std::path::Path;
+use std::sync::OnceLock;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::{register_font, FontStyle};
+
+use super::csv::CurveRow;
+use super::plan::Plan;
+use super::{Algorithm, ExperimentError};
+use crate::rl::Task;
+
+static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+
+fn font_ready() -> Result<(), String> {
+    static READY: OnceLock<Result<(), String>> = OnceLock::new();
+    READY
+        .get_or_init(|| {
+            register_font("sans-serif", FontStyle::Normal, FONT)
+                .map_err(|_| "the embedded DejaVu Sans is not a valid font".to_string())
+        })
+        .clone()
+}
+
+/// Mean and ± 2 standard errors over the seeds at one grid point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Band {
+    pub cost: f64,
+    pub mean: f64,
+    /// Two standard errors of the mean (0 with a single seed).
+    pub half_width: f64,
+    pub seeds: usize,
+}
+
+/// Mean and 2·SE of a sample (SE from the n − 1 sample variance).
+pub fn mean_band(values: &[f64]) -> (f64, f64) {
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    if values.len() < 2 {
+        return (mean, 0.0);
+    }
+    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    (mean, 2.0 * (var / n).sqrt())
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Figure {
+    pub task: Task,
+    pub budget: f64,
+    pub series: Vec<(Algorithm, Vec<Band>)>,
+    /// The plain agent's mean steps.
+    pub level: Option<f64>,
+}
+
+impl Figure {
+    /// Aggregates the task's rows: per algorithm and grid point, over the seeds. A grid point
+    /// is drawn only when every seed of the algorithm has a recommendation there, so a mean
+    /// never mixes different sets of seeds.
+    pub fn from_rows(plan: &Plan, rows: &[CurveRow]) -> Figure {
+        let rows: Vec<&CurveRow> = rows.iter().filter(|r| r.task == plan.task).collect();
+        let mut series = Vec::new();
+        let mut level = None;
+        for algorithm in Algorithm::ALL {
+            let mine: Vec<&&CurveRow> = rows.iter().filter(|r| r.algorithm == algorithm).collect();
+            if mine.is_empty() {
+                continue;
+            }
+            if algorithm == Algorithm::Ql {
+                level = Some(mine[0].test_steps_mean);
+                continue;
+            }
+            let mut seeds: Vec<u64> = mine.iter().map(|r| r.seed).collect();
+            seeds.sort_unstable();
+            seeds.dedup();
+            let mut bands = Vec::new();
+            for cost in plan.cost_grid() {
+                let values: Vec<f64> = mine
+                    .iter()
+                    .filter(|r| r.cumulative_cost == cost)
+                    .map(|r| r.test_steps_mean)
+                    .collect();
+                if values.len() == seeds.len() {
+                    let (mean, half_width) = mean_band(&values);
+                    bands.push(Band {
+                        cost,
+                        mean,
+                        half_width,
+                        seeds: values.len(),
+                    });
+                }
+            }
+            series.push((algorithm, bands));
+        }
+        Figure {
+            task: plan.task,
+            budget: plan.budget(),
+            series,
+            level,
+        }
+    }
+
+    /// Writes the figure as SVG or PNG, by the path's extension.
+    pub fn render(&self, path: &Path) -> Result<(), ExperimentError> {
+        let fail = |message: String| ExperimentError::Plot {
+            path: path.to_path_buf(),
+            message,
+        };
+        font_ready().map_err(fail)?;
+        const SIZE: (u32, u32) = (900, 560);
+        match path.extension().and_then(|e| e.to_str()) {
+            Some("svg") => {
+                let root = SVGBackend::new(path, SIZE).into_drawing_area();
+                self.draw(&root).map_err(fail)?;
+                root.present().map_err(|e| fail(e.to_string()))
+            }
+            Some("png") => {
+                let root = BitMapBackend::new(path, SIZE).into_drawing_area();
+                self.draw(&root).map_err(fail)?;
+                root.present().map_err(|e| fail(e.to_string()))
+            }
+            _ => Err(fail("the file must end in .svg or .png".into())),
+        }
+    }
+
+    fn y_range(&self) -> (f64, f64) {
+        let mut lo = f64::INFINITY;
+        let mut hi = f64::NEG_INFINITY;
+        for b in self.series.iter().flat_map(|s| &s.1) {
+            lo = lo.min(b.mean - b.half_width);
+            hi = hi.max(b.mean + b.half_width);
+        }
+        if let Some(l) = self.level {
+            lo = lo.min(l);
+            hi = hi.max(l);
+        }
+        if !lo.is_finite() {
+            return (0.0, 1.0);
+        }
+        let pad = ((hi - lo) * 0.08).max(0.5);
+        ((lo - pad).max(0.0), hi + pad)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+        root.fill(&WHITE).map_err(err)?;
+        let (y0, y1) = self.y_range();
+        let mut chart = ChartBuilder::on(root)
+            .caption(
+                format!(
+                    "{}: test-set steps of the recommended subgoals",
+                    self.task.name().to_uppercase()
+                ),
+                ("sans-serif", 22),
+            )
+            .margin(16)
+            .x_label_area_size(50)
+            .y_label_area_size(70)
+            .build_cartesian_2d(0.0..self.budget * 1.02, y0..y1)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc("cumulative cost  Σ τ·r  (training interactions)")
+            .y_desc("mean steps to the goal (± 2 s.e.)")
+            .x_label_formatter(&|x| short(*x))
+            .label_style(("sans-serif", 14))
+            .axis_desc_style(("sans-serif", 16))
+            .light_line_style(WHITE.mix(0.0))
+            .draw()
+            .map_err(err)?;
+
+        for (algorithm, bands) in &self.series {
+            let color = colour(*algorithm);
+            if bands.is_empty() {
+                continue;
+            }
+            let mut outline: Vec<(f64, f64)> = bands
+                .iter()
+                .map(|b| (b.cost, b.mean + b.half_width))
+                .collect();
+            outline.extend(bands.iter().rev().map(|b| (b.cost, b.mean - b.half_width)));
+            chart
+                .draw_series(std::iter::once(Polygon::new(outline, color.mix(0.15))))
+                .map_err(err)?;
+            chart
+                .draw_series(LineSeries::new(
+                    bands.iter().map(|b| (b.cost, b.mean)),
+                    color.stroke_width(2),
+                ))
+                .map_err(err)?
+                .label(label(*algorithm))
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                });
+            chart
+                .draw_series(
+                    bands
+                        .iter()
+                        .map(|b| Circle::new((b.cost, b.mean), 3, color.filled())),
+                )
+                .map_err(err)?;
+        }
+        if let Some(level) = self.level {
+            let color = colour(Algorithm::Ql);
+            chart
+                .draw_series(DashedLineSeries::new(
+                    [(0.0, level), (self.budget * 1.02, level)],
+                    8,
+                    6,
+                    color.stroke_width(2),
+                ))
+                .map_err(err)?
+                .label(label(Algorithm::Ql))
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .label_font(("sans-serif", 15))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK.mix(0.4))
+            .draw()
+            .map_err(err)?;
+        Ok(())
+    }
+}
+
+fn label(a: Algorithm) -> &'static str {
+    match a {
+        Algorithm::Besd => "BESD",
+        Algorithm::Ei => "EI",
+        Algorithm::Lcb => "LCB",
+        Algorithm::Hyperband => "Hyperband",
+        Algorithm::Ql => "QL (no subgoals)",
+    }
+}
+
+fn colour(a: Algorithm) -> RGBColor {
+    match a {
+        Algorithm::Besd => RGBColor(214, 39, 40),
+        Algorithm::Ei => RGBColor(31, 119, 180),
+        Algorithm::Lcb => RGBColor(44, 160, 44),
+        Algorithm::Hyperband => RGBColor(255, 127, 14),
+        Algorithm::Ql => RGBColor(60, 60, 60),
+    }
+}
+
+/// 2500000 → "2.5M": cost axes run into the millions.
+fn short(x: f64) -> String {
+    let a = x.abs();
+    let (v, unit) = if a >= 1e6 {
+        (x / 1e6, "M")
+    } else if a >= 1e3 {
+        (x / 1e3, "k")
+    } else {
+        (x, "")
+    };
+    let text = format!("{v:.1}");
+    format!("{}{unit}", text.trim_end_matches(".0"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bands_are_mean_and_two_standard_errors() {
+        // Sample variance of 1..4 is 5/3; SE = sqrt(5/3 / 4).
+        let (m, h) = mean_band(&[1.0, 2.0, 3.0, 4.0]);
+        assert_eq!(m, 2.5);
+        assert!((h - 2.0 * (5.0f64 / 12.0).sqrt()).abs() < 1e-12);
+        assert_eq!(mean_band(&[7.0]), (7.0, 0.0));
+    }
+
+    #[test]
+    fn short_cost_labels() {
+        assert_eq!(short(2_500_000.0), "2.5M");
+        assert_eq!(short(40_000.0), "40k");
+        assert_eq!(short(0.0), "0");
+    }
+
+    fn row(algorithm: Algorithm, seed: u64, cost: f64, steps: f64) -> CurveRow {
+        CurveRow {
+            task: Task::Gw10,
+            algorithm,
+            seed,
+            iteration: 0,
+            cumulative_cost: cost,
+            theta: None,
+            test_steps_mean: steps,
+            test_log_steps_mean: steps.ln(),
+        }
+    }
+
+    fn sample(plan: &Plan) -> Vec<CurveRow> {
+        let g = plan.cost_grid();
+        let mut rows = vec![
+            // Hyperband has all seeds from the first point, BESD only from the third.
+            row(Algorithm::Hyperband, 0, g[0], 100.0),
+            row(Algorithm::Hyperband, 1, g[0], 120.0),
+            row(Algorithm::Besd, 0, g[1], 90.0),
+        ];
+        for (i, &c) in g.iter().enumerate().skip(2) {
+            for seed in 0..2 {
+                rows.push(row(Algorithm::Besd, seed, c, 80.0 - i as f64 + seed as f64));
+                rows.push(row(Algorithm::Hyperband, seed, c, 95.0 - seed as f64));
+            }
+            rows.push(row(Algorithm::Ql, 0, c, 110.0));
+        }
+        rows
+    }
+
+    #[test]
+    fn figures_average_only_complete_grid_points() {
+        let plan = Plan::new(Task::Gw10, true);
+        let fig = Figure::from_rows(&plan, &sample(&plan));
+        assert_eq!(fig.level, Some(110.0));
+        let besd = &fig
+            .series
+            .iter()
+            .find(|s| s.0 == Algorithm::Besd)
+            .unwrap()
+            .1;
+        let hb = &fig
+            .series
+            .iter()
+            .find(|s| s.0 == Algorithm::Hyperband)
+            .unwrap()
+            .1;
+        assert_eq!(besd.len(), plan.grid_points - 2);
+        assert_eq!(hb.len(), plan.grid_points - 1);
+        assert_eq!(hb[0].mean, 110.0);
+        assert_eq!(besd[0].seeds, 2);
+        assert!((besd[0].mean - 78.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn renders_svg_and_png_with_text() {
+        let dir = tempfile::tempdir().unwrap();
+        let plan = Plan::new(Task::Gw10, true);
+        let fig = Figure::from_rows(&plan, &sample(&plan));
+        let svg = dir.path().join("gw10.svg");
+        fig.render(&svg).unwrap();
+        let text = std::fs::read_to_string(&svg).unwrap();
+        assert!(text.starts_with("<svg"));
+        for label in ["BESD", "Hyperband", "QL (no subgoals)", "cumulative cost"] {
+            assert!(text.contains(label), "{label}");
+        }
+        let png = dir.path().join("gw10.png");
+        fig.render(&png).unwrap();
+        let bytes = std::fs::read(&png).unwrap();
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+        assert!(fig.render(&dir.path().join("gw10.jpg")).is_err());
+    }
+}
