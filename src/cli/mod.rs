@@ -5,6 +5,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 pub mod experiment;
+pub mod simulate;
 pub mod worker;
 
 /// What a subcommand can fail with: a usage error (exit status 2) or anything else (1).
@@ -35,6 +36,8 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Score one subgoal design on one environment of a simulated task.
+    Simulate(simulate::Args),
     /// Serve a study with simulated trials: suggest, simulate, observe.
     Worker(worker::Args),
     /// Reproduce the paper's Figure 2 and Table 1.
@@ -44,6 +47,7 @@ pub enum Command {
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let result: Result<(), CliError> = match cli.command {
+        Command::Simulate(args) => simulate::run(args),
         Command::Worker(args) => worker::run(args),
         Command::Experiment(args) => experiment::run(args),
     };
