@@ -4,9 +4,13 @@
 //! nothing of HTTP or SQL; `store` and `server` are a thin shell around it, and `cli` wires the
 //! commands of the `besd` binary.
 
+pub mod acquisition;
 pub mod cli;
+pub mod design;
 pub mod engine;
 pub mod experiment;
+pub mod gp;
+pub mod optimize;
 pub mod rl;
 pub mod space;
 pub mod worker;
