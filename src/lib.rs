@@ -12,5 +12,7 @@ pub mod experiment;
 pub mod gp;
 pub mod optimize;
 pub mod rl;
+pub mod server;
 pub mod space;
+pub mod store;
 pub mod worker;

@@ -5,6 +5,9 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 pub mod experiment;
+pub mod healthcheck;
+pub mod openapi;
+pub mod serve;
 pub mod simulate;
 pub mod worker;
 
@@ -36,6 +39,12 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Run the optimisation service (HTTP + SQLite).
+    Serve(serve::ServeArgs),
+    /// Print the OpenAPI document the server serves.
+    Openapi,
+    /// Exit 0 when a server's /healthz answers (for container health checks).
+    Healthcheck(healthcheck::HealthcheckArgs),
     /// Score one subgoal design on one environment of a simulated task.
     Simulate(simulate::Args),
     /// Serve a study with simulated trials: suggest, simulate, observe.
@@ -47,6 +56,9 @@ pub enum Command {
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let result: Result<(), CliError> = match cli.command {
+        Command::Serve(args) => serve::run(args),
+        Command::Openapi => openapi::run(),
+        Command::Healthcheck(args) => healthcheck::run(args),
         Command::Simulate(args) => simulate::run(args),
         Command::Worker(args) => worker::run(args),
         Command::Experiment(args) => experiment::run(args),
