@@ -223,8 +223,9 @@ fn heartbeat_every(lease_seconds: u64) -> Duration {
     Duration::from_secs((lease_seconds / 3).clamp(1, 600))
 }
 
-/// SplitMix64's finaliser: distinct (seed, trial) give unrelated streams.
-fn trial_seed(seed: u64, trial: i64) -> u64 {
+/// The seed of trial `trial` for a worker seeded `seed` (SplitMix64's finaliser: distinct
+/// pairs give unrelated streams).
+pub fn trial_seed(seed: u64, trial: i64) -> u64 {
     let mut z = seed ^ (trial as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
@@ -263,9 +264,11 @@ pub async fn run(
             }
         }
         let request = json!({"study": config.study, "worker": config.worker, "count": 1});
+        // Biased: an answer that has arrived is taken, so its trial can be given back.
         let answer = tokio::select! {
-            _ = &mut shutdown => return interrupted(completed),
+            biased;
             a = client.post("/suggest", &request) => a?,
+            _ = &mut shutdown => return interrupted(completed),
         };
         let trial = handed(&answer)?;
         let report = budgets_up_to(&info.budgets, trial.tau);
@@ -317,8 +320,9 @@ pub async fn run(
             .collect();
         let observe = json!({"study": config.study, "trial": trial.id, "results": results});
         tokio::select! {
-            _ = &mut shutdown => return interrupted(completed),
+            biased;
             r = client.post("/observe", &observe) => { r?; }
+            _ = &mut shutdown => return interrupted(completed),
         }
         completed += 1;
         let last = checkpoints.last().expect("at least the trial's own budget");

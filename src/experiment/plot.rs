@@ -167,6 +167,7 @@ impl Figure {
             .x_desc("cumulative cost  Σ τ·r  (training interactions)")
             .y_desc("mean steps to the goal (± 2 s.e.)")
             .x_label_formatter(&|x| short(*x))
+            .y_label_formatter(&|y| format!("{y:.0}"))
             .label_style(("sans-serif", 14))
             .axis_desc_style(("sans-serif", 16))
             .light_line_style(WHITE.mix(0.0))

@@ -86,7 +86,17 @@ fn splitmix(mut z: u64) -> u64 {
     z ^ (z >> 31)
 }
 
-fn recommendation(engine: &mut Engine) -> Result<Option<Vec<f64>>, EngineError> {
+/// The engine's recommendation; none while a model-based algorithm is still in its initial
+/// design (as in the paper's figure, whose curves start after it) or before any observation.
+fn recommendation(
+    engine: &mut Engine,
+    plan: &Plan,
+    algorithm: Algorithm,
+    runs: usize,
+) -> Result<Option<Vec<f64>>, EngineError> {
+    if algorithm != Algorithm::Hyperband && runs < plan.initial {
+        return Ok(None);
+    }
     match engine.recommend() {
         Ok(r) => Ok(Some(r.theta)),
         Err(EngineError::NotReady) => Ok(None),
@@ -115,7 +125,9 @@ pub fn run_in_process(
         if spent + cost > budget {
             break;
         }
-        recorder.before_run(spent, cost, trials.len(), || recommendation(&mut engine))?;
+        recorder.before_run(spent, cost, trials.len(), || {
+            recommendation(&mut engine, plan, algorithm, trials.len())
+        })?;
         let report = reported_budgets(plan, algorithm, suggestion.tau);
         let checkpoints = worker::simulate_trial(
             plan.task,
@@ -140,7 +152,9 @@ pub fn run_in_process(
         });
         spent += cost;
     }
-    recorder.finish(spent, trials.len(), || recommendation(&mut engine))?;
+    recorder.finish(spent, trials.len(), || {
+        recommendation(&mut engine, plan, algorithm, trials.len())
+    })?;
     Ok(Run {
         task: plan.task,
         algorithm,
@@ -198,7 +212,9 @@ pub fn replay(
             .max()
             .expect("groups are non-empty");
         let cost = plan.trial_cost(tau);
-        recorder.before_run(spent, cost, i, || recommendation(&mut engine))?;
+        recorder.before_run(spent, cost, i, || {
+            recommendation(&mut engine, plan, Algorithm::Besd, i)
+        })?;
         for o in group {
             engine.observe(Observation {
                 theta: o.theta.clone(),
@@ -210,7 +226,9 @@ pub fn replay(
         }
         spent += cost;
     }
-    recorder.finish(spent, groups.len(), || recommendation(&mut engine))?;
+    recorder.finish(spent, groups.len(), || {
+        recommendation(&mut engine, plan, Algorithm::Besd, groups.len())
+    })?;
     Ok((points(recorder), groups.len(), spent))
 }
 
