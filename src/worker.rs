@@ -57,7 +57,7 @@ pub enum WorkerError {
     BadStudyName(String),
     #[error("the server's answer to {0} is missing or has a malformed {1:?}")]
     Answer(&'static str, &'static str),
-    #[error("simulating trial {trial}: {source}")]
+    #[error("simulating trial {trial}")]
     Simulation { trial: i64, source: RlError },
 }
 

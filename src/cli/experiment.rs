@@ -112,29 +112,52 @@ pub fn run(args: Args) -> Result<(), CliError> {
 
 /// The final recommendations per task and algorithm, and where the time went.
 fn report(config: &Config, summary: &Summary, seconds: f64) {
+    let task_index = |t: Task| Task::ALL.iter().position(|&u| u == t).unwrap_or(0);
+    let mut effort: BTreeMap<(usize, Algorithm), (usize, f64, usize)> = BTreeMap::new();
+    for r in &summary.runs {
+        let e = effort.entry((task_index(r.task), r.algorithm)).or_default();
+        e.0 += r.trials;
+        e.1 += r.elapsed.as_secs_f64();
+        e.2 += 1;
+    }
     let mut finals: BTreeMap<(usize, Algorithm), (Vec<f64>, Vec<f64>)> = BTreeMap::new();
     for row in &summary.table {
-        let task = Task::ALL.iter().position(|&t| t == row.task).unwrap_or(0);
-        let entry = finals.entry((task, row.algorithm)).or_default();
+        let entry = finals.entry((task_index(row.task), row.algorithm)).or_default();
         entry.0.push(row.test_steps_mean);
         entry.1.push(row.ratio);
     }
     println!(
-        "{:<6} {:<10} {:>6} {:>22} {:>11} {:>11}",
-        "task", "algorithm", "seeds", "final steps (± 2 s.e.)", "mean ratio", "best ratio"
+        "{:<6} {:<10} {:>6} {:>22} {:>11} {:>11} {:>12} {:>12}",
+        "task",
+        "algorithm",
+        "seeds",
+        "final steps (± 2 s.e.)",
+        "mean ratio",
+        "best ratio",
+        "trials/run",
+        "s/run"
     );
     for ((task, algorithm), (steps, ratios)) in &finals {
         let (mean, half) = mean_band(steps);
         let best = ratios.iter().cloned().fold(f64::INFINITY, f64::min);
+        let (trials, seconds) = match effort.get(&(*task, *algorithm)) {
+            Some(&(t, s, n)) => (
+                format!("{:.1}", t as f64 / n as f64),
+                format!("{:.2}", s / n as f64),
+            ),
+            None => ("-".into(), "-".into()),
+        };
         println!(
-            "{:<6} {:<10} {:>6} {:>13.2} ± {:<6.2} {:>11.3} {:>11.3}",
+            "{:<6} {:<10} {:>6} {:>13.2} ± {:<6.2} {:>11.3} {:>11.3} {:>12} {:>12}",
             Task::ALL[*task].name(),
             algorithm.name(),
             steps.len(),
             mean,
             half,
             ratios.iter().sum::<f64>() / ratios.len() as f64,
-            best
+            best,
+            trials,
+            seconds
         );
     }
     let t = &summary.timings;

@@ -97,11 +97,12 @@ impl FromStr for Algorithm {
 
 #[derive(Debug, thiserror::Error)]
 pub enum ExperimentError {
-    #[error("engine: {0}")]
+    // The sources are printed after these by the error chain (`{:#}`).
+    #[error("engine")]
     Engine(#[from] EngineError),
-    #[error("simulation: {0}")]
+    #[error("simulation")]
     Rl(#[from] RlError),
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io {
         path: PathBuf,
         source: std::io::Error,
@@ -146,6 +147,8 @@ pub struct ServerArm {
 /// What the experiment measured and wrote.
 #[derive(Debug, Clone)]
 pub struct Summary {
+    /// Every optimisation run, with its trials, cost and time.
+    pub runs: Vec<Run>,
     pub curves: Vec<CurveRow>,
     pub table: Vec<TableRow>,
     pub files: Vec<PathBuf>,
@@ -275,6 +278,7 @@ pub fn run(config: &Config, progress: bool) -> Result<Summary, ExperimentError> 
     }
     timings.outputs = start.elapsed();
     Ok(Summary {
+        runs,
         curves,
         table,
         files,

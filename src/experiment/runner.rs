@@ -9,6 +9,7 @@
 //! in an engine of the same spec to find the recommendation at each grid point.
 
 use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
 
 use serde_json::Value;
 
@@ -38,6 +39,8 @@ pub struct Run {
     pub points: Vec<RunPoint>,
     pub trials: usize,
     pub cost: f64,
+    /// Wall time of the run (simulations and engine), for the timing report.
+    pub elapsed: Duration,
 }
 
 /// The study an algorithm runs as: the task's box and budgets, minimise, the paper's initial
@@ -110,6 +113,7 @@ pub fn run_in_process(
     algorithm: Algorithm,
     seed: u64,
 ) -> Result<Run, ExperimentError> {
+    let start = Instant::now();
     let mut engine = Engine::new(study_spec(plan, algorithm, seed));
     let budget = plan.budget();
     let mut recorder = GridRecorder::new(plan.cost_grid());
@@ -162,6 +166,7 @@ pub fn run_in_process(
         points: points(recorder),
         trials: trials.len(),
         cost: spent,
+        elapsed: start.elapsed(),
     })
 }
 
@@ -257,6 +262,7 @@ fn parse_history(answer: &Value) -> Result<Vec<Observed>, ExperimentError> {
 /// processes serving it until its cost reaches the plan's budget, then the history replayed.
 /// Worker timing decides the order of trials, so this is not deterministic.
 pub fn run_via_server(plan: &Plan, seed: u64, arm: &ServerArm) -> Result<Run, ExperimentError> {
+    let start = Instant::now();
     let server = |e: &dyn std::fmt::Display| ExperimentError::Server(e.to_string());
     let client =
         Client::new(&arm.url, arm.token.clone(), RetryPolicy::default()).map_err(|e| server(&e))?;
@@ -323,6 +329,7 @@ pub fn run_via_server(plan: &Plan, seed: u64, arm: &ServerArm) -> Result<Run, Ex
         points,
         trials,
         cost,
+        elapsed: start.elapsed(),
     })
 }
 
