@@ -1,6 +1,20 @@
 //! The study engine: one per study, used by the server and by the experiment runner alike.
 //! It holds the spec, the history and the model cache, and answers suggest / observe /
-//! recommend / predict / acquisition / model as pure functions of those.
+//! recommend / predict / acquisition / model as pure functions of those (and of the trials
+//! passed to `suggest`).
+//!
+//! The model (DESIGN §3): the first `cap` observations (only those at τ_max for ei / lcb, whose
+//! GP is on θ alone). Below the first refit threshold (n < 5) the hyperparameters sit at their
+//! prior centres; from then on each threshold of n (5, 10, 15, 20, then every 10 %) gets one MAP
+//! fit on the observations up to it, seeded from (seed, n), made once, handed out by
+//! `take_new_fits` and accepted back by `restore_fit`; between thresholds observations are
+//! appended to the Cholesky factor in O(n²), lazily, on the next request that needs the model.
+//!
+//! Suggestions: the initial design first (a Latin hypercube extended by further hypercubes while
+//! results are awaited; not for hyperband, whose first rungs are hypercubes), then the strategy — besd, ei and lcb maximise their acquisition with the
+//! pending trials and the earlier picks of the same call as kriging-believer fantasies;
+//! hyperband and random follow the schedules of `acquisition::{hyperband, random}`, rebuilt from
+//! the trials' tags. Randomness is seeded from (seed, n, trials.len()).
 
 use std::collections::BTreeMap;
 
@@ -13,9 +27,9 @@ use crate::acquisition::besd::{Besd, Budget};
 use crate::acquisition::hyperband::{HbTrial, Hyperband};
 use crate::acquisition::kg::Kg;
 use crate::acquisition::random::RandomSearch;
-use crate::acquisition::recommend::{best_mean, uniform_points, Effort as RecommendEffort};
+use crate::acquisition::recommend::{best_mean, Effort as RecommendEffort};
 use crate::acquisition::{ei, lcb};
-use crate::design::SpaceFilling;
+use crate::design::{latin_hypercube, SpaceFilling};
 use crate::gp::hyper::{self, FitData, Priors};
 use crate::gp::kernel::{normalised_s, Hyper, Kernel};
 use crate::gp::posterior::Posterior;
@@ -162,7 +176,7 @@ impl Default for Settings {
 }
 
 /// The default L of Θ′ (see BENCHMARKS.md for the measurement behind it).
-pub const DEFAULT_THETA_PRIME: usize = 500;
+pub const DEFAULT_THETA_PRIME: usize = 200;
 
 /// Observations the model holds at most (the first ones, in order); the rest are kept by the
 /// store but not modelled. A setting of the engine, see [`Settings`].
@@ -433,7 +447,7 @@ impl Engine {
         let observed = self.observed_thetas(post, post.n());
         let best = ei::incumbent(post, tm, sign, &observed);
         let (lo, hi) = self.bounds();
-        let mut cands = uniform_points(&lo, &hi, self.settings.screen, rng);
+        let mut cands = latin_hypercube(self.settings.screen, &lo, &hi, rng);
         cands.extend(observed);
         let (theta, v) = maximize_screened(
             |x| ei::ei(post, x, tm, sign, best),
@@ -453,7 +467,7 @@ impl Engine {
         let tm = tau_max as f64;
         let sign = self.spec.goal.sign();
         let (lo, hi) = self.bounds();
-        let mut cands = uniform_points(&lo, &hi, self.settings.screen, rng);
+        let mut cands = latin_hypercube(self.settings.screen, &lo, &hi, rng);
         cands.extend(self.observed_thetas(post, post.n()));
         let (theta, v) = maximize_screened(
             |x| lcb::lcb(post, x, tm, sign),
@@ -596,13 +610,13 @@ impl Engine {
     }
 
     /// Θ′ without the candidate: the observed and pending θs (all in `post`), the current
-    /// recommendation, and the best L of 2L uniform points by posterior mean at τ_max.
+    /// recommendation, and the best L of a 2L-point Latin hypercube by posterior mean at τ_max.
     fn theta_prime(&self, post: &Posterior, rng: &mut Xoshiro256PlusPlus) -> Vec<Vec<f64>> {
         let (lo, hi) = self.bounds();
         let sign = self.spec.goal.sign();
         let tm = self.spec.space.tau_max() as f64;
         let l = self.settings.theta_prime;
-        let mut pool: Vec<(f64, Vec<f64>)> = uniform_points(&lo, &hi, 2 * l, rng)
+        let mut pool: Vec<(f64, Vec<f64>)> = latin_hypercube(2 * l, &lo, &hi, rng)
             .into_iter()
             .map(|t| (sign * post.mean(&t, tm), t))
             .collect();
@@ -613,7 +627,18 @@ impl Engine {
         out
     }
 
-    /// The best (θ, τ) by gain per cost: every budget screened at random θs, the best pairs
+    /// θs screened by BESD: the setting up to n = 500, then shrinking as 1/n (at least 64), since
+    /// each costs O(n²): a suggestion at n = 2000 stays within a few seconds.
+    fn screen_count(&self, n: usize) -> usize {
+        let s = self.settings.screen;
+        if n <= SCREEN_FULL_UP_TO {
+            s
+        } else {
+            (s * SCREEN_FULL_UP_TO / n).max(s.min(64))
+        }
+    }
+
+    /// The best (θ, τ) by gain per cost: every budget screened on a Latin hypercube, the best pairs
     /// refined by L-BFGS-B with the analytic gradient.
     fn best_besd(
         &self,
@@ -625,20 +650,25 @@ impl Engine {
         let budgets = self.acq_budgets(model, post);
         let besd = Besd::new(post, self.spec.goal.sign(), &prime, true, budgets.clone());
         let (lo, hi) = self.bounds();
-        let cands = uniform_points(&lo, &hi, self.settings.screen, rng);
+        let cands = latin_hypercube(self.screen_count(post.n()), &lo, &hi, rng);
         let lines = prime.len() + 1;
         let scores: Vec<Vec<f64>> = cands
-            .par_iter()
+            .par_chunks(SCREEN_BATCH)
             .map_init(
                 || Kg::with_capacity(lines),
-                |kg, c| {
-                    besd.gis_all(c, kg)
-                        .iter()
-                        .zip(&budgets)
-                        .map(|(g, b)| g / b.cost)
-                        .collect()
+                |kg, chunk| {
+                    besd.gis_batch(chunk, kg)
+                        .into_iter()
+                        .map(|g| {
+                            g.iter()
+                                .zip(&budgets)
+                                .map(|(g, b)| g / b.cost)
+                                .collect::<Vec<f64>>()
+                        })
+                        .collect::<Vec<_>>()
                 },
             )
+            .flatten()
             .collect();
         let mut pairs: Vec<(f64, usize, usize)> = scores
             .iter()
@@ -668,7 +698,7 @@ impl Engine {
                     &lo,
                     &hi,
                     OptSettings {
-                        max_iterations: 50,
+                        max_iterations: 30,
                         ..OptSettings::default()
                     },
                 )
@@ -938,8 +968,12 @@ const BASE_JITTER: f64 = 1e-8;
 /// marginal likelihood costs O(n³) per evaluation, and a few hundred points pin down d + 5
 /// hyperparameters well.
 pub const FIT_CAP: usize = 300;
-const FIT_RANDOM_STARTS: usize = 3;
+/// Random starts besides the prior centre; the two runs go in parallel on two cores.
+pub const FIT_RANDOM_STARTS: usize = 1;
 const PURPOSE_FIT: u64 = 0xF17;
+/// θs screened together (their solves share passes over the Cholesky factor).
+const SCREEN_BATCH: usize = 8;
+const SCREEN_FULL_UP_TO: usize = 500;
 const PURPOSE_SUGGEST: u64 = 0x5E6;
 const PURPOSE_RECOMMEND: u64 = 0x4EC;
 const PURPOSE_GAIN: u64 = 0x6A1;
@@ -1330,5 +1364,86 @@ mod tests {
         let bo = r.best_observed.clone().unwrap();
         assert_eq!((r.theta, r.mean, r.std), (bo.theta, bo.y, None));
         assert_eq!(bo.tau, 100);
+    }
+
+    #[test]
+    fn hyperband_runs_its_schedule_over_the_tagged_trials() {
+        let mut e = Engine::new(spec(Strategy::Hyperband, false));
+        let rung0 = e.suggest(81, &[]).unwrap();
+        assert!(rung0
+            .iter()
+            .all(|s| s.tau == 10 && s.tag.as_deref().unwrap().starts_with("hb:0:0:")));
+        let mut trials = Vec::new();
+        for s in &rung0 {
+            let y = s.theta[0] + s.theta[1];
+            e.observe(Observation {
+                theta: s.theta.clone(),
+                tau: s.tau,
+                y,
+                y_var: None,
+                tag: s.tag.clone(),
+            })
+            .unwrap();
+            trials.push(trial(s, TrialState::Complete));
+        }
+        // Minimise: the 27 promoted are the 27 smallest θ₀ + θ₁, now at the middle budget.
+        let rung1 = e.suggest(27, &trials).unwrap();
+        assert!(rung1.iter().all(|s| s.tau == 30));
+        let mut sums: Vec<f64> = rung0.iter().map(|s| s.theta[0] + s.theta[1]).collect();
+        sums.sort_by(f64::total_cmp);
+        for s in &rung1 {
+            assert!(s.theta[0] + s.theta[1] <= sums[26] + 1e-12);
+        }
+        let r = e.recommend().unwrap();
+        assert_eq!(r.mean, sums[0]);
+        assert_eq!(r.std, None);
+    }
+
+    #[test]
+    fn the_model_holds_at_most_cap_observations() {
+        let settings = Settings { cap: 10, ..small() };
+        let mut e = Engine::new(spec(Strategy::Besd, false)).with_settings(settings);
+        feed(&mut e, 10, 3);
+        let before = e.predict(&[(vec![0.4, 1.1], 100)]).unwrap();
+        feed(&mut e, 5, 4);
+        assert_eq!(e.n(), 15);
+        assert_eq!(e.model().unwrap().n, 10);
+        assert_eq!(e.predict(&[(vec![0.4, 1.1], 100)]).unwrap(), before);
+    }
+
+    /// Degenerate histories (one θ over and over, constant y, y_var = 0, huge |y|) still give
+    /// finite answers everywhere: no NaN and no failed factorisation reaches a caller.
+    #[test]
+    fn degenerate_histories_give_finite_answers() {
+        for (y0, spread) in [(3.0, 0.0), (1e12, 0.0), (-1e12, 1e9), (0.0, 1e-300)] {
+            let mut e = Engine::new(spec(Strategy::Besd, false)).with_settings(small());
+            for i in 0..12 {
+                e.observe(Observation {
+                    theta: vec![0.5, 1.0],
+                    tau: [10, 30, 100][i % 3],
+                    y: y0 + spread * (i as f64),
+                    y_var: Some(0.0),
+                    tag: None,
+                })
+                .unwrap();
+            }
+            let m = e.model().unwrap();
+            assert!(
+                m.signal_variance.is_finite() && m.signal_variance > 0.0,
+                "{m:?}"
+            );
+            let s = e.suggest(2, &[]).unwrap();
+            assert!(
+                s.iter().all(|s| s.acquisition.is_some_and(f64::is_finite)),
+                "{s:?}"
+            );
+            let r = e.recommend().unwrap();
+            assert!(
+                r.mean.is_finite() && r.std.is_some_and(f64::is_finite),
+                "{r:?}"
+            );
+            let (mean, var) = e.predict(&[(vec![0.1, 0.2], 10)]).unwrap();
+            assert!(mean[0].is_finite() && var[0].is_finite() && var[0] >= 0.0);
+        }
     }
 }
