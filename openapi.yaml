@@ -617,8 +617,11 @@ paths:
           format: int64
       responses:
         '200':
-          description: 'with format=csv: one row per observation, one column per parameter'
+          description: the history in id order; with format=csv one row per observation and one column per parameter
           content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ObservationList'
             text/csv:
               schema:
                 type: string
@@ -941,8 +944,9 @@ paths:
         content:
           application/json:
             schema:
-              $ref: '#/components/schemas/FailRequest'
-        required: true
+              oneOf:
+              - type: 'null'
+              - $ref: '#/components/schemas/FailRequest'
       responses:
         '200':
           description: 'failed: no longer a fantasy'
@@ -1182,11 +1186,13 @@ components:
           - integer
           - 'null'
           format: int64
-          description: Default lease of a handed-out trial (default 3600).
-          minimum: 0
+          description: Default lease of a handed-out trial in seconds (default 3600; 1 s to a year).
+          maximum: 31536000
+          minimum: 1
         name:
           type: string
           description: '`[A-Za-z0-9._-]{1,64}`, not `.` or `..`.'
+          pattern: ^[A-Za-z0-9._-]{1,64}$
         seed:
           type:
           - integer
@@ -1249,6 +1255,7 @@ components:
           description: What went wrong and why, for a person.
     FailRequest:
       type: object
+      description: 'The body is optional: a bare POST fails the trial without a reason.'
       properties:
         reason:
           type:
@@ -1689,14 +1696,16 @@ components:
           - 'null'
           format: int64
           description: How many trials (1–100, default 1).
-          minimum: 0
+          maximum: 100
+          minimum: 1
         lease_seconds:
           type:
           - integer
           - 'null'
           format: int64
-          description: This call's lease instead of the study's.
-          minimum: 0
+          description: This call's lease instead of the study's (1 s to a year).
+          maximum: 31536000
+          minimum: 1
         study:
           type: string
         worker:

@@ -33,8 +33,10 @@ pub struct SuggestRequest {
     /// Who runs the trials: a worker that holds live trials gets those back first.
     pub worker: Option<String>,
     /// How many trials (1–100, default 1).
+    #[schema(minimum = 1, maximum = 100)]
     pub count: Option<u64>,
-    /// This call's lease instead of the study's.
+    /// This call's lease instead of the study's (1 s to a year).
+    #[schema(minimum = 1, maximum = 31536000)]
     pub lease_seconds: Option<u64>,
 }
 
@@ -139,7 +141,11 @@ pub async fn suggest(
         }
     }
     if items.len() < count {
-        for t in app.store.queued_trials(study.id, count - items.len()).await? {
+        for t in app
+            .store
+            .queued_trials(study.id, count - items.len())
+            .await?
+        {
             items.push(Handout::Queued(t.id));
         }
     }

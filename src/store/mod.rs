@@ -70,13 +70,18 @@ const READERS: u32 = 4;
 impl Store {
     /// Opens (creating if needed) the database file and migrates it to the current schema.
     pub async fn open(path: &Path) -> StoreResult<Store> {
+        Self::open_with_busy_timeout(path, Duration::from_secs(5)).await
+    }
+
+    /// As `open`, waiting at most `busy` for a lock another process holds on the file.
+    pub async fn open_with_busy_timeout(path: &Path, busy: Duration) -> StoreResult<Store> {
         let options = SqliteConnectOptions::from_str("sqlite:")?
             .filename(path)
             .create_if_missing(true)
             .journal_mode(SqliteJournalMode::Wal)
             .synchronous(SqliteSynchronous::Full)
             .foreign_keys(true)
-            .busy_timeout(Duration::from_secs(5))
+            .busy_timeout(busy)
             .disable_statement_logging();
         let mut conn = SqliteConnection::connect_with(&options).await?;
         sqlx::migrate!("./migrations").run(&mut conn).await?;
@@ -90,10 +95,11 @@ impl Store {
         })
     }
 
-    /// Finishes the queued writes, then closes every connection.
+    /// Finishes the queued writes, then closes every connection. The writer closes last, so
+    /// it checkpoints the WAL into the main file.
     pub async fn close(&self) {
-        self.writer.close().await;
         self.reads.close().await;
+        self.writer.close().await;
     }
 
     /// Total observations over every study (for /metrics).
@@ -109,5 +115,19 @@ impl Store {
         self.writer
             .run(move |c| Box::pin(idempotency::purge(c, before)))
             .await
+    }
+}
+
+impl Store {
+    /// Writes a consistent copy of the whole database to `path` (a backup), while serving.
+    pub async fn snapshot(&self, path: &Path) -> StoreResult<()> {
+        let path = path.to_str().ok_or_else(|| {
+            StoreError::Unavailable(format!("{} is not valid UTF-8", path.display()))
+        })?;
+        sqlx::query("VACUUM INTO ?")
+            .bind(path)
+            .execute(&self.reads)
+            .await?;
+        Ok(())
     }
 }

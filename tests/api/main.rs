@@ -1,1 +1,15 @@
-//! placeholder
+//! The real server on port 0 with a temporary database, driven by a real HTTP client.
+
+mod helpers;
+
+mod auth;
+mod errors;
+mod idempotency;
+mod leases;
+mod observe;
+mod restart;
+mod service;
+mod storage;
+mod studies;
+mod suggest;
+mod whole_loop;
