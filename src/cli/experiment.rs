@@ -32,6 +32,9 @@ pub struct Args {
     /// Worker processes per BESD run through --server.
     #[arg(long, default_value_t = 2)]
     workers: usize,
+    /// Only redraw the figures from the curves.csv already in --out (same --env and --quick).
+    #[arg(long, conflicts_with = "server")]
+    replot: bool,
     /// Bearer token for --server.
     #[arg(long, env = "BESD_TOKEN", hide_env_values = true)]
     token: Option<String>,
@@ -70,6 +73,12 @@ fn parse_algorithms(text: &str) -> Result<Vec<Algorithm>, CliError> {
 pub fn run(args: Args) -> Result<(), CliError> {
     let tasks = parse_tasks(&args.env)?;
     let algorithms = parse_algorithms(&args.algorithms)?;
+    if args.replot {
+        let files =
+            experiment::replot(&tasks, args.quick, &args.out).map_err(anyhow::Error::from)?;
+        println!("redrew {} figures in {}", files.len(), args.out.display());
+        return Ok(());
+    }
     let seeds = args.seeds.unwrap_or(if args.quick { 2 } else { 10 });
     if seeds == 0 {
         return Err(CliError::usage("--seeds must be at least 1"));
@@ -122,7 +131,9 @@ fn report(config: &Config, summary: &Summary, seconds: f64) {
     }
     let mut finals: BTreeMap<(usize, Algorithm), (Vec<f64>, Vec<f64>)> = BTreeMap::new();
     for row in &summary.table {
-        let entry = finals.entry((task_index(row.task), row.algorithm)).or_default();
+        let entry = finals
+            .entry((task_index(row.task), row.algorithm))
+            .or_default();
         entry.0.push(row.test_steps_mean);
         entry.1.push(row.ratio);
     }

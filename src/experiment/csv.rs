@@ -96,6 +96,55 @@ pub fn write_curves(path: &Path, rows: &[CurveRow]) -> Result<(), ExperimentErro
     std::fs::write(path, text).map_err(|e| ExperimentError::io(path, e))
 }
 
+/// Reads back a `curves.csv` written by [`write_curves`] (to redraw its figures).
+pub fn read_curves(path: &Path) -> Result<Vec<CurveRow>, ExperimentError> {
+    let text = std::fs::read_to_string(path).map_err(|e| ExperimentError::io(path, e))?;
+    let bad = |line: usize, what: &str| ExperimentError::Io {
+        path: path.to_path_buf(),
+        source: std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!("line {line}: {what}"),
+        ),
+    };
+    let mut lines = text.lines().enumerate();
+    match lines.next() {
+        Some((_, h)) if h == CURVES_HEADER => {}
+        _ => return Err(bad(1, "not the curves.csv header")),
+    }
+    let mut rows = Vec::new();
+    for (i, line) in lines {
+        let f: Vec<&str> = line.split(',').collect();
+        if f.len() != 8 {
+            return Err(bad(i + 1, "expected 8 fields"));
+        }
+        let num = |k: usize| f[k].parse::<f64>().map_err(|_| bad(i + 1, "not a number"));
+        let int = |k: usize| {
+            f[k].parse::<u64>()
+                .map_err(|_| bad(i + 1, "not an integer"))
+        };
+        let theta = if f[5].is_empty() {
+            None
+        } else {
+            Some(
+                f[5].split(';')
+                    .map(|x| x.parse::<f64>().map_err(|_| bad(i + 1, "bad theta")))
+                    .collect::<Result<Vec<f64>, _>>()?,
+            )
+        };
+        rows.push(CurveRow {
+            task: f[0].parse().map_err(|_| bad(i + 1, "unknown task"))?,
+            algorithm: f[1].parse().map_err(|_| bad(i + 1, "unknown algorithm"))?,
+            seed: int(2)?,
+            iteration: int(3)? as usize,
+            cumulative_cost: num(4)?,
+            theta,
+            test_steps_mean: num(6)?,
+            test_log_steps_mean: num(7)?,
+        });
+    }
+    Ok(rows)
+}
+
 pub fn write_table(path: &Path, rows: &[TableRow]) -> Result<(), ExperimentError> {
     let mut text = String::from(TABLE_HEADER);
     text.push('\n');

@@ -165,6 +165,21 @@ pub struct Timings {
     pub runs_made: usize,
 }
 
+/// Redraws the figures of `tasks` from the `curves.csv` in `out` (nothing is rerun).
+pub fn replot(tasks: &[Task], quick: bool, out: &Path) -> Result<Vec<PathBuf>, ExperimentError> {
+    let curves = csv::read_curves(&out.join("curves.csv"))?;
+    let mut files = Vec::new();
+    for &task in tasks {
+        let figure = plot::Figure::from_rows(&Plan::new(task, quick), &curves);
+        for ext in ["svg", "png"] {
+            let path = out.join(format!("{task}.{ext}"));
+            figure.render(&path)?;
+            files.push(path);
+        }
+    }
+    Ok(files)
+}
+
 /// Runs the experiment and writes its files; `progress` shows bars on a terminal.
 pub fn run(config: &Config, progress: bool) -> Result<Summary, ExperimentError> {
     std::fs::create_dir_all(&config.out).map_err(|e| ExperimentError::io(&config.out, e))?;

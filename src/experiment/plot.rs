@@ -142,7 +142,8 @@ impl Figure {
             return (0.0, 1.0);
         }
         let pad = ((hi - lo) * 0.08).max(0.5);
-        ((lo - pad).max(0.0), hi + pad)
+        // Head room above the data for the legend.
+        ((lo - pad).max(0.0), hi + 4.0 * pad)
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
