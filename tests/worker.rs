@@ -192,7 +192,11 @@ async fn waits_for_a_server_that_is_not_up_yet() {
 async fn a_stop_signal_abandons_the_live_trial() {
     let s = spawn_server().await;
     let c = client(&s.url);
-    // Mountain car: 50 agents for 10,000 steps, long enough to be interrupted.
+    // A mountain-car study with one long budget: 50 agents for 200,000 steps, a run long
+    // enough to be interrupted.
+    let mut body = worker::create_study_body("mc-stop", Task::Mc, "besd", 0);
+    body["budgets"] = serde_json::json!([200_000]);
+    c.post("/studies", &body).await.unwrap();
     let cfg = config("mc-stop", Task::Mc);
     let watcher = c.clone();
     let stop = async move {
