@@ -5,10 +5,12 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 pub mod bench_load;
+pub mod experiment;
 pub mod healthcheck;
 pub mod openapi;
 pub mod serve;
 pub mod simulate;
+pub mod worker;
 
 /// What a subcommand can fail with: a usage error (exit status 2) or anything else (1).
 #[derive(Debug, thiserror::Error)]
@@ -40,12 +42,16 @@ pub struct Cli {
 pub enum Command {
     /// Run the optimisation service (HTTP + SQLite).
     Serve(serve::ServeArgs),
-    /// Score one subgoal design on one environment of a simulated task.
-    Simulate(simulate::Args),
     /// Print the OpenAPI document the server serves.
     Openapi,
     /// Exit 0 when a server's /healthz answers (for container health checks).
     Healthcheck(healthcheck::HealthcheckArgs),
+    /// Score one subgoal design on one environment of a simulated task.
+    Simulate(simulate::Args),
+    /// Serve a study with simulated trials: suggest, simulate, observe.
+    Worker(worker::Args),
+    /// Reproduce the paper's Figure 2 and Table 1.
+    Experiment(experiment::Args),
     /// Measure the service under load over loopback: observe throughput, latencies, baseline.
     BenchLoad(bench_load::BenchLoadArgs),
 }
@@ -54,9 +60,11 @@ pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let result: Result<(), CliError> = match cli.command {
         Command::Serve(args) => serve::run(args),
-        Command::Simulate(args) => simulate::run(args),
         Command::Openapi => openapi::run(),
         Command::Healthcheck(args) => healthcheck::run(args),
+        Command::Simulate(args) => simulate::run(args),
+        Command::Worker(args) => worker::run(args),
+        Command::Experiment(args) => experiment::run(args),
         Command::BenchLoad(args) => bench_load::run(args),
     };
     match result {
