@@ -45,29 +45,6 @@ fn init_logs(format: LogFormat) {
     };
 }
 
-/// Resolves on SIGINT (Ctrl-C) or SIGTERM.
-async fn shutdown_signal() {
-    let interrupt = async {
-        let _ = tokio::signal::ctrl_c().await;
-    };
-    #[cfg(unix)]
-    let terminate = async {
-        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
-            Ok(mut s) => {
-                s.recv().await;
-            }
-            Err(_) => std::future::pending().await,
-        }
-    };
-    #[cfg(not(unix))]
-    let terminate = std::future::pending::<()>();
-    tokio::select! {
-        () = interrupt => {},
-        () = terminate => {},
-    }
-    tracing::info!("shutting down: finishing requests and queued writes");
-}
-
 pub fn run(args: ServeArgs) -> Result<(), CliError> {
     if args.token.as_deref() == Some("") {
         return Err(CliError::usage("--token must not be empty"));
@@ -88,9 +65,12 @@ pub fn run(args: ServeArgs) -> Result<(), CliError> {
             "besd is serving"
         );
         let app = App::new(store, args.token.as_deref());
-        server::run(listener, app, shutdown_signal())
-            .await
-            .context("the server stopped with an error")?;
+        server::run(listener, app, async {
+            super::shutdown_signal().await;
+            tracing::info!("shutting down: finishing requests and queued writes");
+        })
+        .await
+        .context("the server stopped with an error")?;
         Ok::<(), CliError>(())
     })
 }

@@ -71,7 +71,7 @@ pub fn run(args: Args) -> Result<(), CliError> {
         .build()
         .map_err(anyhow::Error::from)?;
     let summary = runtime
-        .block_on(worker::run(&client, &config, shutdown_signal()))
+        .block_on(worker::run(&client, &config, super::shutdown_signal()))
         .map_err(anyhow::Error::from)?;
     // A simulation left running after Ctrl-C must not hold the process open.
     runtime.shutdown_background();
@@ -96,28 +96,4 @@ fn init_tracing() {
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
         .try_init();
-}
-
-/// Resolves on Ctrl-C (SIGINT) or SIGTERM; a signal that cannot be watched never fires.
-async fn shutdown_signal() {
-    let interrupt = async {
-        if tokio::signal::ctrl_c().await.is_err() {
-            std::future::pending::<()>().await;
-        }
-    };
-    #[cfg(unix)]
-    let terminate = async {
-        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
-            Ok(mut s) => {
-                s.recv().await;
-            }
-            Err(_) => std::future::pending().await,
-        }
-    };
-    #[cfg(not(unix))]
-    let terminate = std::future::pending::<()>();
-    tokio::select! {
-        () = interrupt => {},
-        () = terminate => {},
-    }
 }
