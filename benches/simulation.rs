@@ -6,10 +6,9 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Through
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-use besd::rl::gridworld::Dynamics;
-use besd::rl::mountain_car::{McAgent, McConfig, McParams};
-use besd::rl::qlearning::{GridAgent, GridParams, ALPHA0, N0};
-use besd::rl::shaping::GridShaping;
+use besd::rl::evaluate::{car_params, grid_agent};
+use besd::rl::mountain_car::McAgent;
+use besd::rl::qlearning::GridAgent;
 use besd::rl::{score, Env, Task};
 
 const STEPS: u64 = 100_000;
@@ -40,21 +39,10 @@ fn single_thread(c: &mut Criterion) {
         let th = theta(task);
         match env(task) {
             Env::Grid { map, wind } => {
-                let d = Dynamics::new(&task.map(map).unwrap());
-                let s = GridShaping::new(&th, d.n, |e| {
-                    let (r, c, _) = d.position(e);
-                    (r, c)
-                });
-                let params = GridParams {
-                    gamma: task.gamma() as f32,
-                    wind,
-                    episode_cap: task.episode_cap(),
-                    alpha0: ALPHA0,
-                    n0: N0,
-                };
+                let fresh = grid_agent(task, map, wind, &th).unwrap();
                 g.bench_function(BenchmarkId::from_parameter(task), |b| {
                     b.iter(|| {
-                        let mut agent = GridAgent::new(&d, &s, params);
+                        let mut agent = fresh.clone();
                         let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
                         agent.train(STEPS, &mut rng);
                         agent.episodes()
@@ -65,8 +53,7 @@ fn single_thread(c: &mut Criterion) {
                     g.throughput(Throughput::Elements(STEPS * k as u64));
                     g.bench_function(BenchmarkId::from_parameter(name), |b| {
                         b.iter(|| {
-                            let fresh = GridAgent::new(&d, &s, params);
-                            let mut agents = vec![fresh; k];
+                            let mut agents = vec![fresh.clone(); k];
                             let mut rngs: Vec<_> = (0..k as u64)
                                 .map(Xoshiro256PlusPlus::seed_from_u64)
                                 .collect();
@@ -78,13 +65,7 @@ fn single_thread(c: &mut Criterion) {
                 }
             }
             Env::MountainCar { start_x, noise } => {
-                let params = McParams {
-                    start_x,
-                    noise,
-                    episode_cap: task.episode_cap(),
-                    tau_max: task.tau_max(),
-                    config: McConfig::default(),
-                };
+                let params = car_params(task, start_x, noise);
                 g.bench_function(BenchmarkId::from_parameter(task), |b| {
                     b.iter(|| {
                         let mut agent = McAgent::new(&th, params);

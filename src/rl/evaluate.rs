@@ -215,6 +215,35 @@ fn lock_step<A>(
     out
 }
 
+/// A fresh Q-learning agent for grid `map` of `task` with wind `wind` and subgoals `theta`
+/// (empty: the plain agent).
+pub fn grid_agent(task: Task, map: usize, wind: f64, theta: &[f64]) -> Result<GridAgent, RlError> {
+    let dynamics = Dynamics::new(&task.map(map)?);
+    let shaping = GridShaping::new(theta, dynamics.n, |e| {
+        let (r, c, _) = dynamics.position(e);
+        (r, c)
+    });
+    let params = GridParams {
+        gamma: task.gamma() as f32,
+        wind,
+        episode_cap: task.episode_cap(),
+        alpha0: ALPHA0,
+        n0: N0,
+    };
+    Ok(GridAgent::new(&dynamics, &shaping, params))
+}
+
+/// The mountain-car learner's settings in the environment (start x, noise) of `task`.
+pub fn car_params(task: Task, start_x: f64, noise: f64) -> McParams {
+    McParams {
+        start_x,
+        noise,
+        episode_cap: task.episode_cap(),
+        tau_max: task.tau_max(),
+        config: McConfig::default(),
+    }
+}
+
 /// Everything one environment and design need, built once and shared by the replications.
 enum Runner<'a> {
     /// A fresh agent, cloned by each replication.
@@ -233,30 +262,10 @@ impl<'a> Runner<'a> {
         }
         let theta = theta.unwrap_or(&[]);
         Ok(match *env {
-            Env::Grid { map, wind } => {
-                let dynamics = Dynamics::new(&task.map(map)?);
-                let shaping = GridShaping::new(theta, dynamics.n, |e| {
-                    let (r, c, _) = dynamics.position(e);
-                    (r, c)
-                });
-                let params = GridParams {
-                    gamma: task.gamma() as f32,
-                    wind,
-                    episode_cap: task.episode_cap(),
-                    alpha0: ALPHA0,
-                    n0: N0,
-                };
-                Runner::Grid(GridAgent::new(&dynamics, &shaping, params))
-            }
+            Env::Grid { map, wind } => Runner::Grid(grid_agent(task, map, wind, theta)?),
             Env::MountainCar { start_x, noise } => Runner::Car {
                 subgoals: theta,
-                params: McParams {
-                    start_x,
-                    noise,
-                    episode_cap: task.episode_cap(),
-                    tau_max: task.tau_max(),
-                    config: McConfig::default(),
-                },
+                params: car_params(task, start_x, noise),
             },
         })
     }
