@@ -103,6 +103,16 @@ pub struct Recommendation {
     pub best_observed: Option<BestObserved>,
 }
 
+/// θ* and what the model believes of it at τ_max.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecommendedDesign {
+    pub theta: Vec<f64>,
+    pub mean: f64,
+    pub std: Option<f64>,
+    /// Observations the model holds.
+    pub n: usize,
+}
+
 /// Exactly `GET /studies/{name}/model` (DESIGN §3).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ModelSnapshot {
@@ -518,47 +528,63 @@ impl Engine {
     }
 
     pub fn recommend(&mut self) -> Result<Recommendation, EngineError> {
+        let design = self.recommended_design()?;
+        let best_gain_per_cost = match self.spec.strategy {
+            Strategy::Besd => Some(self.best_gain_per_cost()?),
+            _ => None,
+        };
+        Ok(Recommendation {
+            theta: design.theta,
+            tau: self.spec.space.tau_max(),
+            mean: design.mean,
+            std: design.std,
+            n: design.n,
+            best_gain_per_cost,
+            best_observed: self.best_observed(),
+        })
+    }
+
+    /// The recommended θ* with its posterior at τ_max, without the stopping signal (which
+    /// costs as much as a suggestion): cheap enough to record every time the model changes.
+    pub fn recommended_design(&mut self) -> Result<RecommendedDesign, EngineError> {
         self.ready()?;
-        let tau_max = self.spec.space.tau_max();
-        let best_observed = self.best_observed();
+        let tau_max = self.spec.space.tau_max() as f64;
         match self.spec.strategy {
             Strategy::Besd => {
                 let model = self.model_now()?.clone();
                 let mut rng = seeded(&[self.spec.seed, self.obs.len() as u64, PURPOSE_RECOMMEND]);
                 let theta = self.recommended_theta(&model.post, &mut rng);
-                let (mean, var) = model.post.mean_var(&theta, tau_max as f64);
-                let gain = self.best_gain_per_cost()?;
-                Ok(Recommendation {
+                let (mean, var) = model.post.mean_var(&theta, tau_max);
+                Ok(RecommendedDesign {
                     theta,
-                    tau: tau_max,
                     mean,
                     std: Some(var.sqrt()),
                     n: model.post.n(),
-                    best_gain_per_cost: Some(gain),
-                    best_observed,
                 })
             }
             Strategy::Ei | Strategy::Lcb => {
-                let b = best_observed.clone().expect("observations exist");
-                let (mean, std, n) = match self.model_now() {
+                let b = self.best_observed().expect("observations exist");
+                Ok(match self.model_now() {
                     Ok(m) => {
-                        let (mean, var) = m.post.mean_var(&b.theta, tau_max as f64);
-                        (mean, Some(var.sqrt()), m.post.n())
+                        let (mean, var) = m.post.mean_var(&b.theta, tau_max);
+                        let n = m.post.n();
+                        RecommendedDesign {
+                            theta: b.theta,
+                            mean,
+                            std: Some(var.sqrt()),
+                            n,
+                        }
                     }
-                    Err(_) => (b.y, None, 0),
-                };
-                Ok(Recommendation {
-                    theta: b.theta,
-                    tau: tau_max,
-                    mean,
-                    std,
-                    n,
-                    best_gain_per_cost: None,
-                    best_observed,
+                    Err(_) => RecommendedDesign {
+                        theta: b.theta,
+                        mean: b.y,
+                        std: None,
+                        n: 0,
+                    },
                 })
             }
             Strategy::Hyperband | Strategy::Random => {
-                let b = best_observed.clone().expect("observations exist");
+                let b = self.best_observed().expect("observations exist");
                 // The observed mean: replicates of the same θ and budget are averaged.
                 let same: Vec<f64> = self
                     .obs
@@ -566,14 +592,11 @@ impl Engine {
                     .filter(|o| o.theta == b.theta && o.tau == b.tau)
                     .map(|o| o.y)
                     .collect();
-                Ok(Recommendation {
+                Ok(RecommendedDesign {
                     theta: b.theta,
-                    tau: tau_max,
                     mean: same.iter().sum::<f64>() / same.len() as f64,
                     std: None,
                     n: self.obs.len(),
-                    best_gain_per_cost: None,
-                    best_observed,
                 })
             }
         }

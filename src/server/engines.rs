@@ -19,6 +19,8 @@ struct Slot {
     engine: Option<Engine>,
     /// The id of the last observation the engine has seen.
     seen: i64,
+    /// The model size of the last recommendation recorded.
+    recorded: usize,
 }
 
 #[derive(Default)]
@@ -91,6 +93,7 @@ impl EngineGuard {
             }
         }
         if fresh {
+            slot.recorded = self.store.last_recommended_n(self.study.id).await?;
             let engine = slot.engine.as_mut().expect("engine was just built");
             for row in self.store.fits(self.study.id).await? {
                 match serde_json::from_str::<Fit>(&row.fit) {
@@ -102,7 +105,8 @@ impl EngineGuard {
         Ok(())
     }
 
-    /// Runs CPU work on the engine off the async runtime, then persists the fits it made.
+    /// Runs CPU work on the engine off the async runtime, then persists the fits it made and,
+    /// when the model changed (new observations or a refit), what it now recommends.
     pub async fn run<R, F>(&mut self, work: F) -> Result<R, AppError>
     where
         R: Send + 'static,
@@ -110,14 +114,17 @@ impl EngineGuard {
     {
         self.sync().await?;
         let mut engine = self.slot.engine.take().expect("synced");
+        let recorded = self.slot.recorded;
         let joined = tokio::task::spawn_blocking(move || {
             let result = work(&mut engine);
             let fits = engine.take_new_fits();
-            (engine, result, fits)
+            let changed = engine.n() != recorded || !fits.is_empty();
+            let design = changed.then(|| engine.recommended_design().ok()).flatten();
+            (engine, result, fits, design)
         })
         .await;
         // A panic loses the engine; the next request rebuilds it from the database.
-        let (engine, result, fits) =
+        let (engine, result, fits, design) =
             joined.map_err(|e| AppError::internal(format!("the model computation failed: {e}")))?;
         self.slot.engine = Some(engine);
         if !fits.is_empty() {
@@ -126,6 +133,13 @@ impl EngineGuard {
                 .map(|f| serde_json::to_string(f).expect("fits serialise"))
                 .collect();
             self.store.insert_fits(self.study.id, fits).await?;
+        }
+        if let Some(d) = design {
+            let n = self.slot.engine.as_ref().map_or(0, Engine::n);
+            self.store
+                .insert_recommendation(self.study.id, n, d.theta, d.mean, d.std)
+                .await?;
+            self.slot.recorded = n;
         }
         Ok(result?)
     }

@@ -8,6 +8,7 @@
 mod fits;
 mod idempotency;
 mod observations;
+mod recommendations;
 mod rows;
 mod studies;
 mod trials;
@@ -24,7 +25,7 @@ use sqlx::{ConnectOptions, Connection, SqliteConnection};
 
 pub use idempotency::{Answer, Idem, IdemKey, Written};
 pub use observations::{Import, ObserveResult, ResultIn};
-pub use rows::{now_ms, FitRow, ObservationRow, StudyRow, StudyStats, TrialRow, TrialStatus};
+pub use rows::{now_ms, FitRow, ObservationRow, RecommendationRow, StudyRow, StudyStats, TrialRow, TrialStatus};
 pub use studies::StudyCreated;
 pub use trials::{Handout, LeaseChange, NewTrial, TrialFilter};
 

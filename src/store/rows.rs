@@ -19,7 +19,7 @@ pub(super) fn theta_json(theta: &[f64]) -> String {
     serde_json::to_string(theta).expect("finite numbers serialise")
 }
 
-fn theta_from(text: &str) -> StoreResult<Vec<f64>> {
+pub(super) fn theta_from(text: &str) -> StoreResult<Vec<f64>> {
     serde_json::from_str(text)
         .map_err(|e| StoreError::Unavailable(format!("corrupt theta column: {e}")))
 }
@@ -189,4 +189,14 @@ pub struct StudyStats {
     pub completed_by_tau: Vec<(u64, i64)>,
     /// (τ, imported observations at that budget).
     pub imports_by_tau: Vec<(u64, i64)>,
+}
+
+/// What the model recommended once it held `n` observations.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RecommendationRow {
+    pub n: usize,
+    pub theta: Vec<f64>,
+    pub mean: f64,
+    pub std: Option<f64>,
+    pub created_at: i64,
 }

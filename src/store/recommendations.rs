@@ -1,0 +1,71 @@
+//! The recommendation each time the model changed: the path θ* took, for the dashboard.
+
+use sqlx::Row;
+
+use super::rows::{now_ms, theta_from, theta_json, RecommendationRow};
+use super::{Store, StoreResult};
+
+impl Store {
+    /// Records what the model recommended with `n` observations.
+    pub async fn insert_recommendation(
+        &self,
+        study_id: i64,
+        n: usize,
+        theta: Vec<f64>,
+        mean: f64,
+        std: Option<f64>,
+    ) -> StoreResult<()> {
+        self.writer
+            .run(move |c| {
+                Box::pin(async move {
+                    sqlx::query(
+                        "INSERT INTO recommendations (study_id, n, theta, mean, std, created_at)
+                         SELECT id, ?, ?, ?, ?, ? FROM studies WHERE id = ?",
+                    )
+                    .bind(n as i64)
+                    .bind(theta_json(&theta))
+                    .bind(mean)
+                    .bind(std)
+                    .bind(now_ms())
+                    .bind(study_id)
+                    .execute(&mut *c)
+                    .await?;
+                    Ok(())
+                })
+            })
+            .await
+    }
+
+    /// The study's recommendations in the order they were made.
+    pub async fn recommendations(&self, study_id: i64) -> StoreResult<Vec<RecommendationRow>> {
+        let rows = sqlx::query(
+            "SELECT n, theta, mean, std, created_at FROM recommendations
+             WHERE study_id = ? ORDER BY id",
+        )
+        .bind(study_id)
+        .fetch_all(&self.reads)
+        .await?;
+        rows.iter()
+            .map(|row| {
+                Ok(RecommendationRow {
+                    n: row.try_get::<i64, _>("n")? as usize,
+                    theta: theta_from(row.try_get("theta")?)?,
+                    mean: row.try_get("mean")?,
+                    std: row.try_get("std")?,
+                    created_at: row.try_get("created_at")?,
+                })
+            })
+            .collect()
+    }
+
+    /// The model size of the study's latest recommendation, 0 when there is none.
+    pub async fn last_recommended_n(&self, study_id: i64) -> StoreResult<usize> {
+        let n: Option<i64> = sqlx::query_scalar(
+            "SELECT n FROM recommendations WHERE study_id = ? ORDER BY id DESC LIMIT 1",
+        )
+        .bind(study_id)
+        .fetch_optional(&self.reads)
+        .await?;
+        Ok(n.unwrap_or(0) as usize)
+    }
+}
