@@ -788,6 +788,16 @@ impl Engine {
             .unzip())
     }
 
+    /// The posterior mean of f alone, O(n) a point: for pictures over many points.
+    pub fn predict_mean(&mut self, points: &[(Vec<f64>, u64)]) -> Result<Vec<f64>, EngineError> {
+        self.check_points(points)?;
+        let model = self.model_now()?;
+        Ok(points
+            .iter()
+            .map(|(theta, tau)| model.post.mean(theta, *tau as f64))
+            .collect())
+    }
+
     /// GiS and GiS per cost of each point; with a discretization, exactly that Θ′.
     pub fn acquisition(
         &mut self,

@@ -1,25 +1,32 @@
-//! Optional bearer-token auth on every route but /healthz. Tokens are compared as SHA-256
-//! digests in constant time, so neither their content nor their length leaks through timing.
+//! Optional bearer-token auth on every route but /healthz and /login. Tokens are compared as
+//! SHA-256 digests in constant time, so neither their content nor their length leaks through
+//! timing. Browsers, which cannot send the header, may read (GET) with the dashboard's
+//! session cookie instead.
 
 use axum::extract::{Request, State};
-use axum::http::header;
+use axum::http::{header, Method, StatusCode};
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 use sha2::{Digest, Sha256};
 use subtle::ConstantTimeEq;
 
 use super::error::AppError;
-use super::App;
+use super::{dashboard, App};
 
 pub fn digest(token: &str) -> [u8; 32] {
-    Sha256::digest(token.as_bytes()).into()
+    digest_bytes(token.as_bytes())
+}
+
+pub fn digest_bytes(bytes: &[u8]) -> [u8; 32] {
+    Sha256::digest(bytes).into()
 }
 
 pub async fn require_token(State(app): State<App>, request: Request, next: Next) -> Response {
     let Some(expected) = app.token else {
         return next.run(request).await;
     };
-    if request.uri().path() == "/healthz" {
+    let path = request.uri().path();
+    if path == "/healthz" || path == "/login" {
         return next.run(request).await;
     }
     let presented = request
@@ -28,11 +35,15 @@ pub async fn require_token(State(app): State<App>, request: Request, next: Next)
         .and_then(|v| v.to_str().ok())
         .and_then(|v| v.strip_prefix("Bearer "));
     let ok = presented.is_some_and(|token| bool::from(digest(token).ct_eq(&expected)));
-    if ok {
+    let reads = matches!(*request.method(), Method::GET | Method::HEAD);
+    if ok || (reads && dashboard::session_cookie_ok(&expected, request.headers())) {
         next.run(request).await
+    } else if reads && dashboard::is_page(path) {
+        let here = request.uri().path_and_query().map_or(path, |p| p.as_str());
+        dashboard::login_page(here, StatusCode::UNAUTHORIZED, None)
     } else {
         AppError::new(
-            axum::http::StatusCode::UNAUTHORIZED,
+            StatusCode::UNAUTHORIZED,
             "unauthorized",
             "this server needs Authorization: Bearer <token>",
         )

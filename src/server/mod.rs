@@ -1,6 +1,7 @@
 //! The HTTP service: shared state, one router per resource, and the serve loop.
 
 mod auth;
+mod dashboard;
 mod domain;
 mod engines;
 mod error;
@@ -24,8 +25,10 @@ use std::sync::{Arc, RwLock};
 use std::time::Duration;
 
 use axum::extract::Request;
+use axum::response::IntoResponse;
 use axum::Router;
 use tokio::net::TcpListener;
+use tower_http::catch_panic::CatchPanicLayer;
 use tower_http::trace::TraceLayer;
 
 pub use error::{AppError, ErrorBody};
@@ -112,6 +115,7 @@ impl App {
 /// Every route, with auth, metrics, request logs and JSON errors for unknown routes.
 pub fn router(app: App) -> Router {
     Router::new()
+        .merge(dashboard::router())
         .merge(studies::router())
         .merge(suggest::router())
         .merge(observe::router())
@@ -125,6 +129,11 @@ pub fn router(app: App) -> Router {
             app.clone(),
             auth::require_token,
         ))
+        // A bug in a handler answers 500 in JSON instead of dropping the connection.
+        .layer(CatchPanicLayer::custom(|_| {
+            AppError::internal("the server hit a bug answering this request; it is logged")
+                .into_response()
+        }))
         .layer(axum::middleware::from_fn_with_state(
             app.clone(),
             metrics::track,

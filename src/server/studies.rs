@@ -15,6 +15,7 @@ use super::error::{AppError, ErrorBody};
 use super::extract::{JsonBody, Path};
 use super::idempotency::{self, answer};
 use super::App;
+use crate::rl::Task;
 use crate::space::{Goal, Param, Space, Strategy, StudySpec};
 use crate::store::{StudyCreated, StudyRow, StudyStats, TrialStatus};
 
@@ -59,6 +60,17 @@ pub enum TaskName {
     Gw20,
     Key,
     Mc,
+}
+
+impl TaskName {
+    pub fn task(self) -> Task {
+        match self {
+            TaskName::Gw10 => Task::Gw10,
+            TaskName::Gw20 => Task::Gw20,
+            TaskName::Key => Task::Key,
+            TaskName::Mc => Task::Mc,
+        }
+    }
 }
 
 /// POST /studies.
@@ -193,6 +205,15 @@ impl Study {
             spec,
             created_at: row.created_at,
         })
+    }
+
+    /// What one experiment at budget τ costs (0 for a τ that is not a budget).
+    pub fn cost_of(&self, tau: u64) -> f64 {
+        let c = &self.config;
+        c.budgets
+            .iter()
+            .position(|&b| b == tau)
+            .map_or(0.0, |i| c.costs[i])
     }
 
     pub fn lease_seconds(&self) -> i64 {

@@ -4,6 +4,7 @@ mod helpers;
 
 mod auth;
 mod concurrency;
+mod dashboard;
 mod errors;
 mod idempotency;
 mod leases;

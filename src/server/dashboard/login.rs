@@ -1,0 +1,161 @@
+//! Browsers cannot send a bearer header, so with `--token` the pages offer a form that
+//! trades the token for an HttpOnly, SameSite=Strict session cookie. The cookie opens only
+//! GET routes: anything that changes a study still needs the bearer header, so a cookie can
+//! never be ridden by another site to write.
+
+use axum::extract::rejection::FormRejection;
+use axum::extract::State;
+use axum::http::{header, HeaderMap, StatusCode};
+use axum::response::{IntoResponse, Response};
+use axum::Form;
+use serde::Deserialize;
+use subtle::ConstantTimeEq;
+
+use super::super::auth;
+use super::super::error::AppError;
+use super::super::extract::Query;
+use super::super::App;
+use super::{html, pages};
+
+const COOKIE: &str = "besd_session";
+
+/// The cookie's value: derived from the token, so the token itself never sits in a browser.
+fn session_value(token_digest: &[u8; 32]) -> String {
+    let mut material = b"besd session cookie\n".to_vec();
+    material.extend_from_slice(token_digest);
+    auth::digest_bytes(&material)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// Whether the request carries the session cookie of this server's token.
+pub fn session_cookie_ok(token_digest: &[u8; 32], headers: &HeaderMap) -> bool {
+    let expected = session_value(token_digest);
+    headers
+        .get_all(header::COOKIE)
+        .iter()
+        .filter_map(|v| v.to_str().ok())
+        .flat_map(|v| v.split(';'))
+        .filter_map(|pair| pair.trim().strip_prefix(COOKIE)?.strip_prefix('='))
+        .any(|value| bool::from(value.as_bytes().ct_eq(expected.as_bytes())))
+}
+
+/// The routes a browser opens by hand: without credentials they answer with the form.
+pub fn is_page(path: &str) -> bool {
+    path == "/" || (path.starts_with("/studies/") && path.ends_with("/dashboard"))
+}
+
+/// Only a path on this server: never `//host` or a scheme, so the form cannot redirect away.
+fn safe_next(next: &str) -> &str {
+    let local = next.starts_with('/')
+        && !next.starts_with("//")
+        && !next.starts_with("/\\")
+        && !next.chars().any(char::is_control);
+    if local {
+        next
+    } else {
+        "/"
+    }
+}
+
+pub fn login_page(next: &str, status: StatusCode, error: Option<&str>) -> Response {
+    let mut response = html(pages::login(safe_next(next), error));
+    *response.status_mut() = status;
+    response
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NextQuery {
+    next: Option<String>,
+}
+
+fn see_other(next: &str) -> Response {
+    (StatusCode::SEE_OTHER, [(header::LOCATION, safe_next(next))]).into_response()
+}
+
+pub async fn form(State(app): State<App>, Query(query): Query<NextQuery>) -> Response {
+    let next = query.next.as_deref().unwrap_or("/");
+    match app.token {
+        None => see_other(next),
+        Some(_) => login_page(next, StatusCode::OK, None),
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SignIn {
+    token: String,
+    next: Option<String>,
+}
+
+pub async fn sign_in(
+    State(app): State<App>,
+    form: Result<Form<SignIn>, FormRejection>,
+) -> Result<Response, AppError> {
+    let Form(form) = form
+        .map_err(|e| AppError::new(e.status(), "invalid_form", format!("the sign-in form: {e}")))?;
+    let next = form.next.as_deref().unwrap_or("/");
+    let Some(expected) = app.token else {
+        return Ok(see_other(next));
+    };
+    if !bool::from(auth::digest(&form.token).ct_eq(&expected)) {
+        return Ok(login_page(
+            next,
+            StatusCode::UNAUTHORIZED,
+            Some("That is not this server's token."),
+        ));
+    }
+    let cookie = format!(
+        "{COOKIE}={}; Path=/; HttpOnly; SameSite=Strict",
+        session_value(&expected)
+    );
+    let mut response = see_other(next);
+    response.headers_mut().insert(
+        header::SET_COOKIE,
+        cookie.parse().expect("hex and ASCII make a valid header"),
+    );
+    Ok(response)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_local_paths_are_followed() {
+        assert_eq!(
+            safe_next("/studies/a/dashboard?x=1"),
+            "/studies/a/dashboard?x=1"
+        );
+        for bad in [
+            "//evil.example",
+            "https://evil.example",
+            "/\\evil",
+            "evil",
+            "/a\nb",
+            "",
+        ] {
+            assert_eq!(safe_next(bad), "/", "{bad:?}");
+        }
+    }
+
+    #[test]
+    fn the_cookie_is_checked_exactly() {
+        let token = auth::digest("s3cret");
+        let value = session_value(&token);
+        let mut headers = HeaderMap::new();
+        headers.insert(
+            header::COOKIE,
+            format!("a=1; {COOKIE}={value}").parse().unwrap(),
+        );
+        assert!(session_cookie_ok(&token, &headers));
+        assert!(!session_cookie_ok(&auth::digest("other"), &headers));
+        let mut wrong = HeaderMap::new();
+        let cut = &value[..value.len() - 1];
+        wrong.insert(header::COOKIE, format!("{COOKIE}={cut}").parse().unwrap());
+        assert!(!session_cookie_ok(&token, &wrong));
+        assert!(!value.contains("s3cret"));
+    }
+}

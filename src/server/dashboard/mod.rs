@@ -1,0 +1,138 @@
+//! The dashboard: the server's own web pages and pictures of its studies, for people with a
+//! browser. `GET /` lists the studies; each study's page refreshes itself; every picture is
+//! also an `image/svg+xml` of its own, to embed or save.
+
+mod data;
+mod login;
+mod pages;
+
+use axum::extract::State;
+use axum::http::header;
+use axum::response::{IntoResponse, Response};
+use axum::routing::get;
+use axum::Router;
+use maud::Markup;
+use serde::Deserialize;
+
+use super::error::AppError;
+use super::extract::{Path, Query};
+use super::studies::Study;
+use super::App;
+use data::{Plane, Snapshot};
+use pages::{IndexRow, Pictures};
+
+pub use login::{is_page, login_page, session_cookie_ok};
+
+pub fn router() -> Router<App> {
+    Router::new()
+        .route("/", get(index))
+        .route("/login", get(login::form).post(login::sign_in))
+        .route("/studies/{name}/dashboard", get(dashboard))
+        .route("/studies/{name}/observations.svg", get(observations_svg))
+        .route("/studies/{name}/path.svg", get(path_svg))
+        .route("/studies/{name}/posterior.svg", get(posterior_svg))
+}
+
+/// Which two dimensions the plane pictures show (default the first two).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PlaneQuery {
+    x: Option<usize>,
+    y: Option<usize>,
+}
+
+impl PlaneQuery {
+    fn plane(&self, study: &Study) -> Result<Plane, AppError> {
+        Plane::choose(study, self.x, self.y)
+    }
+}
+
+fn html(markup: Markup) -> Response {
+    (
+        [
+            (header::CONTENT_TYPE, "text/html; charset=utf-8"),
+            (header::CACHE_CONTROL, "no-store"),
+        ],
+        markup.into_string(),
+    )
+        .into_response()
+}
+
+fn svg(document: String) -> Response {
+    (
+        [
+            (header::CONTENT_TYPE, "image/svg+xml"),
+            (header::CACHE_CONTROL, "no-store"),
+        ],
+        document,
+    )
+        .into_response()
+}
+
+async fn index(State(app): State<App>) -> Result<Response, AppError> {
+    let mut rows = Vec::new();
+    for row in app.store.studies().await? {
+        let study = Study::from_row(&row)?;
+        let stats = app.store.study_stats(row.id).await?;
+        rows.push(IndexRow {
+            view: super::studies::StudyView::new(&study, row.n_observations, &stats),
+            last: app.store.recommendations(row.id).await?.pop(),
+        });
+    }
+    Ok(html(pages::index(&rows)))
+}
+
+async fn dashboard(
+    State(app): State<App>,
+    Path(name): Path<String>,
+    Query(query): Query<PlaneQuery>,
+) -> Result<Response, AppError> {
+    let study = app.study_in_path(&name).await?;
+    let plane = query.plane(&study)?;
+    // The model first: bringing it up to date records its recommendation, which the
+    // snapshot then includes.
+    let rec = data::recommendation(&app, &study).await?;
+    let snap = Snapshot::read(&app, &study).await?;
+    let pictures = Pictures {
+        observations: data::observations_svg(&study, &snap),
+        path: data::path_svg(&study, &snap, plane),
+        posterior: data::posterior_svg(&app, &study, &snap, plane).await?,
+    };
+    Ok(html(pages::dashboard(
+        &snap.view,
+        rec.as_ref(),
+        plane,
+        &pictures,
+    )))
+}
+
+async fn observations_svg(
+    State(app): State<App>,
+    Path(name): Path<String>,
+) -> Result<Response, AppError> {
+    let study = app.study_in_path(&name).await?;
+    let snap = Snapshot::read(&app, &study).await?;
+    Ok(svg(data::observations_svg(&study, &snap)))
+}
+
+async fn path_svg(
+    State(app): State<App>,
+    Path(name): Path<String>,
+    Query(query): Query<PlaneQuery>,
+) -> Result<Response, AppError> {
+    let study = app.study_in_path(&name).await?;
+    let plane = query.plane(&study)?;
+    let snap = Snapshot::read(&app, &study).await?;
+    Ok(svg(data::path_svg(&study, &snap, plane)))
+}
+
+async fn posterior_svg(
+    State(app): State<App>,
+    Path(name): Path<String>,
+    Query(query): Query<PlaneQuery>,
+) -> Result<Response, AppError> {
+    let study = app.study_in_path(&name).await?;
+    let plane = query.plane(&study)?;
+    let snap = Snapshot::read(&app, &study).await?;
+    Ok(svg(data::posterior_svg(&app, &study, &snap, plane).await?))
+}
