@@ -7,6 +7,31 @@ info:
     identifier: MIT OR Apache-2.0
   version: 0.1.0
 paths:
+  /:
+    get:
+      tags:
+      - dashboard
+      operationId: dashboard_index
+      responses:
+        '200':
+          description: every study with its latest recommendation, as HTML
+          content:
+            text/html: {}
+        '401':
+          description: missing or wrong credentials (pages answer with the sign-in form)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '503':
+          description: storage unavailable
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+      security:
+      - {}
+      - bearer: []
   /acquisition:
     post:
       tags:
@@ -94,6 +119,70 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/Health'
+  /login:
+    get:
+      tags:
+      - dashboard
+      operationId: sign_in_form
+      parameters:
+      - name: next
+        in: query
+        description: 'Where to go after signing in: a path on this server.'
+        required: false
+        schema:
+          type: string
+      responses:
+        '200':
+          description: the sign-in form (HTML)
+          content:
+            text/html: {}
+        '303':
+          description: 'no token is needed: straight on to `next`'
+        '422':
+          description: invalid query
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+      security:
+      - {}
+    post:
+      tags:
+      - dashboard
+      operationId: sign_in
+      requestBody:
+        content:
+          application/x-www-form-urlencoded:
+            schema:
+              $ref: '#/components/schemas/SignIn'
+        required: true
+      responses:
+        '303':
+          description: 'signed in: the session cookie is set, on to `next`'
+        '401':
+          description: 'wrong token: the form again (HTML)'
+          content:
+            text/html: {}
+        '413':
+          description: body over 1 MiB
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '415':
+          description: not a form
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: the form lacks the token or has unknown fields
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+      security:
+      - {}
   /metrics:
     get:
       tags:
@@ -531,6 +620,72 @@ paths:
       security:
       - {}
       - bearer: []
+  /studies/{name}/dashboard:
+    get:
+      tags:
+      - dashboard
+      operationId: study_dashboard
+      parameters:
+      - name: name
+        in: path
+        description: study name
+        required: true
+        schema:
+          type: string
+      - name: x
+        in: query
+        description: Index of the horizontal dimension (default 0).
+        required: false
+        schema:
+          type: integer
+          minimum: 0
+      - name: y
+        in: query
+        description: |-
+          Index of the vertical dimension (default 1; none for a one-dimensional study, whose
+          plane is θ against the budget).
+        required: false
+        schema:
+          type: integer
+          minimum: 0
+      responses:
+        '200':
+          description: the study's page (HTML that reloads itself)
+          content:
+            text/html: {}
+        '401':
+          description: missing or wrong credentials (pages answer with the sign-in form)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: no such study
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: 'invalid query: x and y must be two different dimensions'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '500':
+          description: the model computation failed
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '503':
+          description: storage unavailable
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+      security:
+      - {}
+      - bearer: []
   /studies/{name}/model:
     get:
       tags:
@@ -639,6 +794,170 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
         '422':
           description: invalid query
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '503':
+          description: storage unavailable
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+      security:
+      - {}
+      - bearer: []
+  /studies/{name}/observations.svg:
+    get:
+      tags:
+      - dashboard
+      operationId: observations_picture
+      parameters:
+      - name: name
+        in: path
+        description: study name
+        required: true
+        schema:
+          type: string
+      responses:
+        '200':
+          description: observations against cumulative cost by budget, with the recommendation's predicted mean
+          content:
+            image/svg+xml: {}
+        '401':
+          description: missing or wrong credentials (pages answer with the sign-in form)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: no such study
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '503':
+          description: storage unavailable
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+      security:
+      - {}
+      - bearer: []
+  /studies/{name}/path.svg:
+    get:
+      tags:
+      - dashboard
+      operationId: path_picture
+      parameters:
+      - name: name
+        in: path
+        description: study name
+        required: true
+        schema:
+          type: string
+      - name: x
+        in: query
+        description: Index of the horizontal dimension (default 0).
+        required: false
+        schema:
+          type: integer
+          minimum: 0
+      - name: y
+        in: query
+        description: |-
+          Index of the vertical dimension (default 1; none for a one-dimensional study, whose
+          plane is θ against the budget).
+        required: false
+        schema:
+          type: integer
+          minimum: 0
+      responses:
+        '200':
+          description: the recommendation's path in θ, over the task's map when there is one
+          content:
+            image/svg+xml: {}
+        '401':
+          description: missing or wrong credentials (pages answer with the sign-in form)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: no such study
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: 'invalid query: x and y must be two different dimensions'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '503':
+          description: storage unavailable
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+      security:
+      - {}
+      - bearer: []
+  /studies/{name}/posterior.svg:
+    get:
+      tags:
+      - dashboard
+      operationId: posterior_picture
+      parameters:
+      - name: name
+        in: path
+        description: study name
+        required: true
+        schema:
+          type: string
+      - name: x
+        in: query
+        description: Index of the horizontal dimension (default 0).
+        required: false
+        schema:
+          type: integer
+          minimum: 0
+      - name: y
+        in: query
+        description: |-
+          Index of the vertical dimension (default 1; none for a one-dimensional study, whose
+          plane is θ against the budget).
+        required: false
+        schema:
+          type: integer
+          minimum: 0
+      responses:
+        '200':
+          description: the posterior mean at τ_max over two dimensions, with the observations
+          content:
+            image/svg+xml: {}
+        '401':
+          description: missing or wrong credentials (pages answer with the sign-in form)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: no such study
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: 'invalid query: x and y must be two different dimensions'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '500':
+          description: the model computation failed
           content:
             application/json:
               schema:
@@ -1577,6 +1896,18 @@ components:
           - 'null'
           format: double
       additionalProperties: false
+    SignIn:
+      type: object
+      required:
+      - token
+      properties:
+        next:
+          type:
+          - string
+          - 'null'
+        token:
+          type: string
+      additionalProperties: false
     StateName:
       type: string
       enum:
@@ -1901,3 +2232,5 @@ tags:
   description: what the model believes
 - name: service
   description: health, metrics, this document
+- name: dashboard
+  description: web pages and pictures for people

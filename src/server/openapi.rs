@@ -4,6 +4,7 @@
 use utoipa::openapi::security::{Http, HttpAuthScheme, SecurityScheme};
 use utoipa::{Modify, OpenApi};
 
+use super::dashboard::{self, login};
 use super::{error, health, metrics, model, observations, observe, studies, suggest, trials};
 
 struct BearerScheme;
@@ -34,6 +35,8 @@ impl Modify for BearerScheme {
         observations::list,
         model::recommendation, model::predict, model::acquisition, model::model,
         health::healthz, metrics::metrics, health::spec,
+        dashboard::index, dashboard::dashboard, dashboard::observations_svg, dashboard::path_svg,
+        dashboard::posterior_svg, login::form, login::sign_in,
     ),
     components(schemas(error::ErrorBody, error::ErrorDetail)),
     tags(
@@ -42,6 +45,7 @@ impl Modify for BearerScheme {
         (name = "observations", description = "results and the history"),
         (name = "model", description = "what the model believes"),
         (name = "service", description = "health, metrics, this document"),
+        (name = "dashboard", description = "web pages and pictures for people"),
     )
 )]
 pub struct ApiDoc;

@@ -10,9 +10,10 @@ use axum::response::{IntoResponse, Response};
 use axum::Form;
 use serde::Deserialize;
 use subtle::ConstantTimeEq;
+use utoipa::{IntoParams, ToSchema};
 
 use super::super::auth;
-use super::super::error::AppError;
+use super::super::error::{AppError, ErrorBody};
 use super::super::extract::Query;
 use super::super::App;
 use super::{html, pages};
@@ -65,9 +66,11 @@ pub fn login_page(next: &str, status: StatusCode, error: Option<&str>) -> Respon
     response
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, IntoParams)]
 #[serde(deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
 pub struct NextQuery {
+    /// Where to go after signing in: a path on this server.
     next: Option<String>,
 }
 
@@ -75,6 +78,14 @@ fn see_other(next: &str) -> Response {
     (StatusCode::SEE_OTHER, [(header::LOCATION, safe_next(next))]).into_response()
 }
 
+#[utoipa::path(get, operation_id = "sign_in_form", path = "/login", tag = "dashboard",
+    params(NextQuery),
+    responses(
+        (status = 200, description = "the sign-in form (HTML)", content_type = "text/html"),
+        (status = 303, description = "no token is needed: straight on to `next`"),
+        (status = 422, description = "invalid query", body = ErrorBody),
+    ),
+    security(()))]
 pub async fn form(State(app): State<App>, Query(query): Query<NextQuery>) -> Response {
     let next = query.next.as_deref().unwrap_or("/");
     match app.token {
@@ -83,13 +94,23 @@ pub async fn form(State(app): State<App>, Query(query): Query<NextQuery>) -> Res
     }
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct SignIn {
     token: String,
     next: Option<String>,
 }
 
+#[utoipa::path(post, operation_id = "sign_in", path = "/login", tag = "dashboard",
+    request_body(content = SignIn, content_type = "application/x-www-form-urlencoded"),
+    responses(
+        (status = 303, description = "signed in: the session cookie is set, on to `next`"),
+        (status = 401, description = "wrong token: the form again (HTML)", content_type = "text/html"),
+        (status = 413, description = "body over 1 MiB", body = ErrorBody),
+        (status = 415, description = "not a form", body = ErrorBody),
+        (status = 422, description = "the form lacks the token or has unknown fields", body = ErrorBody),
+    ),
+    security(()))]
 pub async fn sign_in(
     State(app): State<App>,
     form: Result<Form<SignIn>, FormRejection>,

@@ -3,7 +3,7 @@
 //! also an `image/svg+xml` of its own, to embed or save.
 
 mod data;
-mod login;
+pub mod login;
 mod pages;
 
 use axum::extract::State;
@@ -13,8 +13,9 @@ use axum::routing::get;
 use axum::Router;
 use maud::Markup;
 use serde::Deserialize;
+use utoipa::IntoParams;
 
-use super::error::AppError;
+use super::error::{AppError, ErrorBody};
 use super::extract::{Path, Query};
 use super::studies::Study;
 use super::App;
@@ -34,10 +35,14 @@ pub fn router() -> Router<App> {
 }
 
 /// Which two dimensions the plane pictures show (default the first two).
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, IntoParams)]
 #[serde(deny_unknown_fields)]
-struct PlaneQuery {
+#[into_params(parameter_in = Query)]
+pub struct PlaneQuery {
+    /// Index of the horizontal dimension (default 0).
     x: Option<usize>,
+    /// Index of the vertical dimension (default 1; none for a one-dimensional study, whose
+    /// plane is θ against the budget).
     y: Option<usize>,
 }
 
@@ -69,7 +74,14 @@ fn svg(document: String) -> Response {
         .into_response()
 }
 
-async fn index(State(app): State<App>) -> Result<Response, AppError> {
+#[utoipa::path(get, operation_id = "dashboard_index", path = "/", tag = "dashboard",
+    responses(
+        (status = 200, description = "every study with its latest recommendation, as HTML", content_type = "text/html"),
+        (status = 401, description = "missing or wrong credentials (pages answer with the sign-in form)", body = ErrorBody),
+        (status = 503, description = "storage unavailable", body = ErrorBody),
+    ),
+    security((), ("bearer" = [])))]
+pub async fn index(State(app): State<App>) -> Result<Response, AppError> {
     let mut rows = Vec::new();
     for row in app.store.studies().await? {
         let study = Study::from_row(&row)?;
@@ -82,7 +94,18 @@ async fn index(State(app): State<App>) -> Result<Response, AppError> {
     Ok(html(pages::index(&rows)))
 }
 
-async fn dashboard(
+#[utoipa::path(get, operation_id = "study_dashboard", path = "/studies/{name}/dashboard", tag = "dashboard",
+    params(("name" = String, Path, description = "study name"), PlaneQuery),
+    responses(
+        (status = 200, description = "the study's page (HTML that reloads itself)", content_type = "text/html"),
+        (status = 404, description = "no such study", body = ErrorBody),
+        (status = 422, description = "invalid query: x and y must be two different dimensions", body = ErrorBody),
+        (status = 500, description = "the model computation failed", body = ErrorBody),
+        (status = 401, description = "missing or wrong credentials (pages answer with the sign-in form)", body = ErrorBody),
+        (status = 503, description = "storage unavailable", body = ErrorBody),
+    ),
+    security((), ("bearer" = [])))]
+pub async fn dashboard(
     State(app): State<App>,
     Path(name): Path<String>,
     Query(query): Query<PlaneQuery>,
@@ -106,7 +129,16 @@ async fn dashboard(
     )))
 }
 
-async fn observations_svg(
+#[utoipa::path(get, operation_id = "observations_picture", path = "/studies/{name}/observations.svg", tag = "dashboard",
+    params(("name" = String, Path, description = "study name")),
+    responses(
+        (status = 200, description = "observations against cumulative cost by budget, with the recommendation's predicted mean", content_type = "image/svg+xml"),
+        (status = 404, description = "no such study", body = ErrorBody),
+        (status = 401, description = "missing or wrong credentials (pages answer with the sign-in form)", body = ErrorBody),
+        (status = 503, description = "storage unavailable", body = ErrorBody),
+    ),
+    security((), ("bearer" = [])))]
+pub async fn observations_svg(
     State(app): State<App>,
     Path(name): Path<String>,
 ) -> Result<Response, AppError> {
@@ -115,7 +147,17 @@ async fn observations_svg(
     Ok(svg(data::observations_svg(&study, &snap)))
 }
 
-async fn path_svg(
+#[utoipa::path(get, operation_id = "path_picture", path = "/studies/{name}/path.svg", tag = "dashboard",
+    params(("name" = String, Path, description = "study name"), PlaneQuery),
+    responses(
+        (status = 200, description = "the recommendation's path in θ, over the task's map when there is one", content_type = "image/svg+xml"),
+        (status = 404, description = "no such study", body = ErrorBody),
+        (status = 422, description = "invalid query: x and y must be two different dimensions", body = ErrorBody),
+        (status = 401, description = "missing or wrong credentials (pages answer with the sign-in form)", body = ErrorBody),
+        (status = 503, description = "storage unavailable", body = ErrorBody),
+    ),
+    security((), ("bearer" = [])))]
+pub async fn path_svg(
     State(app): State<App>,
     Path(name): Path<String>,
     Query(query): Query<PlaneQuery>,
@@ -126,7 +168,18 @@ async fn path_svg(
     Ok(svg(data::path_svg(&study, &snap, plane)))
 }
 
-async fn posterior_svg(
+#[utoipa::path(get, operation_id = "posterior_picture", path = "/studies/{name}/posterior.svg", tag = "dashboard",
+    params(("name" = String, Path, description = "study name"), PlaneQuery),
+    responses(
+        (status = 200, description = "the posterior mean at τ_max over two dimensions, with the observations", content_type = "image/svg+xml"),
+        (status = 404, description = "no such study", body = ErrorBody),
+        (status = 422, description = "invalid query: x and y must be two different dimensions", body = ErrorBody),
+        (status = 500, description = "the model computation failed", body = ErrorBody),
+        (status = 401, description = "missing or wrong credentials (pages answer with the sign-in form)", body = ErrorBody),
+        (status = 503, description = "storage unavailable", body = ErrorBody),
+    ),
+    security((), ("bearer" = [])))]
+pub async fn posterior_svg(
     State(app): State<App>,
     Path(name): Path<String>,
     Query(query): Query<PlaneQuery>,
