@@ -11,6 +11,7 @@ pub mod engine;
 pub mod experiment;
 pub mod gp;
 pub mod optimize;
+pub mod pictures;
 pub mod rl;
 pub mod server;
 pub mod space;

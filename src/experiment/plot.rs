@@ -4,28 +4,15 @@
 //! DejaVu Sans embedded in the binary (no system font lookup, no download).
 
 use std::path::Path;
-use std::sync::OnceLock;
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use plotters::style::{register_font, FontStyle};
 
 use super::csv::CurveRow;
 use super::plan::Plan;
 use super::{Algorithm, ExperimentError};
+use crate::pictures::{font_ready, short};
 use crate::rl::Task;
-
-static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
-
-fn font_ready() -> Result<(), String> {
-    static READY: OnceLock<Result<(), String>> = OnceLock::new();
-    READY
-        .get_or_init(|| {
-            register_font("sans-serif", FontStyle::Normal, FONT)
-                .map_err(|_| "the embedded DejaVu Sans is not a valid font".to_string())
-        })
-        .clone()
-}
 
 /// Mean and ± 2 standard errors over the seeds at one grid point.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -253,20 +240,6 @@ fn colour(a: Algorithm) -> RGBColor {
     }
 }
 
-/// 2500000 → "2.5M": cost axes run into the millions.
-fn short(x: f64) -> String {
-    let a = x.abs();
-    let (v, unit) = if a >= 1e6 {
-        (x / 1e6, "M")
-    } else if a >= 1e3 {
-        (x / 1e3, "k")
-    } else {
-        (x, "")
-    };
-    let text = format!("{v:.1}");
-    format!("{}{unit}", text.trim_end_matches(".0"))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -278,13 +251,6 @@ mod tests {
         assert_eq!(m, 2.5);
         assert!((h - 2.0 * (5.0f64 / 12.0).sqrt()).abs() < 1e-12);
         assert_eq!(mean_band(&[7.0]), (7.0, 0.0));
-    }
-
-    #[test]
-    fn short_cost_labels() {
-        assert_eq!(short(2_500_000.0), "2.5M");
-        assert_eq!(short(40_000.0), "40k");
-        assert_eq!(short(0.0), "0");
     }
 
     fn row(algorithm: Algorithm, seed: u64, cost: f64, steps: f64) -> CurveRow {
