@@ -156,7 +156,7 @@ fn draw(c: &ObservationsChart, root: &Root) -> Result<(), String> {
     let mut legend = Legend::new(&side);
     legend.heading("budget τ")?;
     for (i, b) in c.budgets.iter().enumerate() {
-        legend.swatch(category(i), &format!("τ = {}", short(*b as f64)))?;
+        legend.swatch(category(i), &format!("τ = {b}"))?;
     }
     legend.heading("recommendation")?;
     legend.line(ink.stroke_width(2), "predicted mean")?;
@@ -227,7 +227,7 @@ mod tests {
         fills.sort_by_key(|c| (c.0, c.1, c.2));
         fills.dedup();
         assert_eq!(fills.len(), 3);
-        assert!(p.says("τ = 1k") && p.says("lower is better"));
+        assert!(p.says("τ = 1000") && p.says("lower is better"));
     }
 
     #[test]
