@@ -274,6 +274,66 @@ pub(crate) mod testing {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::rl::Task;
+    use proptest::prelude::*;
+
+    /// Any number at all: NaN, ±inf, ±MAX, subnormals, and ordinary values.
+    fn wild() -> impl Strategy<Value = f64> {
+        prop_oneof![prop::num::f64::ANY, -1e3..1e3f64, Just(0.0)]
+    }
+
+    fn wild_axis() -> impl Strategy<Value = Axis> {
+        (wild(), wild()).prop_map(|(low, high)| Axis {
+            name: "a".into(),
+            low,
+            high,
+        })
+    }
+
+    fn finite(v: &[f64]) -> bool {
+        v.iter().all(|x| x.is_finite())
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        /// Whatever the numbers, every picture is well-formed and draws one circle per
+        /// drawable point: the ones with finite coordinates (and a known budget).
+        #[test]
+        fn any_numbers_give_a_picture_with_the_drawable_circles(
+            dots in prop::collection::vec((wild(), wild(), 0usize..4), 0..30),
+            belief in prop::collection::vec((wild(), wild(), prop::option::of(wild())), 0..10),
+            path in prop::collection::vec(prop::collection::vec(wild(), 0..6), 0..20),
+            axes in (wild_axis(), wild_axis()),
+            mean in prop::collection::vec(wild(), 0..10),
+            points in prop::collection::vec((wild(), wild()), 0..20),
+            maximize: bool,
+        ) {
+            let budgets = [10, 20, 30];
+            let dots: Vec<ObservationDot> =
+                dots.iter().map(|&(cost, y, budget)| ObservationDot { cost, y, budget }).collect();
+            let belief: Vec<BeliefPoint> =
+                belief.iter().map(|&(cost, mean, std)| BeliefPoint { cost, mean, std }).collect();
+            let p = testing::parse(&observations_svg(&ObservationsChart {
+                budgets: &budgets, dots: &dots, belief: &belief, maximize,
+            }));
+            let want = dots.iter().filter(|d| finite(&[d.cost, d.y]) && d.budget < 3).count();
+            prop_assert_eq!(p.circles.len(), want);
+
+            let space = [axes.0.clone(), axes.1.clone()];
+            let chart = |task| PathChart { path: &path, space: &space, task, x: 0, y: 1 };
+            let drawable = |k: usize| path.iter().filter(|t| t.len() >= k && finite(&t[..k])).count();
+            prop_assert_eq!(testing::parse(&path_svg(&chart(None))).circles.len(), drawable(2));
+            prop_assert_eq!(testing::parse(&path_svg(&chart(Some(Task::Mc)))).circles.len(), 2 * drawable(2));
+            prop_assert_eq!(testing::parse(&path_svg(&chart(Some(Task::Key)))).circles.len(), 2 * drawable(4));
+
+            let side = (mean.len() as f64).sqrt() as usize;
+            let p = testing::parse(&posterior_svg(&HeatMap {
+                x: &axes.0, y: &axes.1, nx: side, ny: side, mean: &mean, points: &points,
+                best: points.first().copied(), maximize,
+            }));
+            prop_assert_eq!(p.circles.len(), points.iter().filter(|q| finite(&[q.0, q.1])).count());
+        }
+    }
 
     #[test]
     fn spans_cover_finite_values_only() {
