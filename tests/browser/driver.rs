@@ -238,8 +238,15 @@ impl Browser {
         self.client.find(Locator::Css(selector)).await.is_ok()
     }
 
-    /// A PNG of the viewport, written to each path (directories created).
+    /// A PNG of the whole page (the window grown to fit it), written to each path.
     pub async fn screenshot(&self, paths: &[PathBuf]) {
+        let height = self
+            .client
+            .execute("return document.documentElement.scrollHeight;", vec![])
+            .await
+            .expect("the script runs");
+        let height = height.as_u64().unwrap_or(1700).clamp(600, 6000) as u32;
+        self.client.set_window_size(1280, height).await.unwrap();
         let png = self.client.screenshot().await.expect("a screenshot");
         assert!(png.starts_with(b"\x89PNG"), "the screenshot is a PNG");
         for path in paths {
