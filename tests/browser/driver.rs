@@ -33,6 +33,29 @@ const CHROMIUM_FLAGS: &[&str] = &[
 /// How long the browser may take after a load to make its own requests (the favicon).
 const SETTLE: Duration = Duration::from_millis(300);
 
+/// A picture as laid out on screen: its points, how many of them fall outside it, and its
+/// text (axis labels, titles), which a bare list of dots would lack.
+#[derive(Debug)]
+pub struct Picture {
+    pub circles: usize,
+    pub outside: usize,
+    pub labels: usize,
+}
+
+const PICTURE: &str = "
+    const svg = document.querySelector(arguments[0]);
+    if (!svg) return null;
+    const box = svg.getBoundingClientRect();
+    const circles = [...svg.querySelectorAll('circle')];
+    const outside = circles.filter(c => {
+        const r = c.getBoundingClientRect();
+        const x = r.left + r.width / 2, y = r.top + r.height / 2;
+        return x < box.left || x > box.right || y < box.top || y > box.bottom;
+    });
+    return {circles: circles.length, outside: outside.length,
+            labels: [...svg.querySelectorAll('text')].filter(t => t.textContent.trim()).length};
+";
+
 /// One browser session with its own chromedriver and an empty profile.
 pub struct Browser {
     pub client: Client,
@@ -232,6 +255,22 @@ impl Browser {
             .await
             .expect("the script runs");
         n.as_u64().expect("a count") as usize
+    }
+
+    /// What the browser drew for the `svg` that `selector` finds (its first).
+    pub async fn picture(&self, selector: &str) -> Picture {
+        let found = self
+            .client
+            .execute(PICTURE, vec![json!(selector)])
+            .await
+            .expect("the script runs");
+        assert!(!found.is_null(), "no picture at {selector}");
+        let n = |k: &str| found[k].as_u64().expect("a count") as usize;
+        Picture {
+            circles: n("circles"),
+            outside: n("outside"),
+            labels: n("labels"),
+        }
     }
 
     pub async fn has(&self, selector: &str) -> bool {

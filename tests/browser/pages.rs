@@ -62,11 +62,7 @@ pub async fn check_dashboard(browser: &Browser, app: &TestApp, name: &str, expec
     for figure in FIGURES {
         let svg = format!("figure#{figure} svg");
         assert_eq!(browser.count(&svg).await, 1, "one inline svg in {figure}");
-        assert_eq!(
-            browser.count(&format!("{svg} circle")).await,
-            count_of(expected, figure),
-            "points in {figure} ({expected:?})"
-        );
+        check_picture(browser, &svg, count_of(expected, figure)).await;
         // Resolved by the browser, so relative and absolute links both count.
         let own = format!("{}/studies/{name}/{figure}.svg", app.base);
         let links = browser
@@ -101,19 +97,20 @@ pub async fn check_pictures(browser: &Browser, app: &TestApp, name: &str, expect
         assert!(kind.starts_with("image/svg+xml"), "{url}: {kind}");
         // The browser parses it as XML: a malformed picture shows no circles.
         browser.visit_cleanly(&url).await;
-        assert_eq!(
-            browser.count("svg circle").await,
-            count_of(expected, figure),
-            "points in {url} ({expected:?})"
-        );
+        check_picture(browser, "svg", count_of(expected, figure)).await;
     }
     let url = format!("{}/studies/{name}/posterior.svg?x=1&y=0", app.base);
     browser.visit_cleanly(&url).await;
-    assert_eq!(
-        browser.count("svg circle").await,
-        expected.posterior,
-        "{url}"
-    );
+    check_picture(browser, "svg", expected.posterior).await;
+}
+
+/// One point per datum, each inside the picture, and a labelled chart around them.
+async fn check_picture(browser: &Browser, selector: &str, points: usize) {
+    let drawn = browser.picture(selector).await;
+    let url = browser.client.current_url().await.unwrap();
+    assert_eq!(drawn.circles, points, "points of {selector} on {url}");
+    assert_eq!(drawn.outside, 0, "points outside {selector} on {url}");
+    assert!(drawn.labels > 0, "no labels in {selector} on {url}");
 }
 
 /// A GW10 study after a few rounds of the loop, seen from the index to each picture.
@@ -151,6 +148,7 @@ async fn a_real_study_in_pictures() {
         );
     }
     browser.screenshot(&screenshot_paths()).await;
+
     check_pictures(&browser, &app, "gw", &expected).await;
 
     browser.assert_clean("the last page").await;
