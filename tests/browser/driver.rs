@@ -27,7 +27,7 @@ const CHROMIUM_FLAGS: &[&str] = &[
     "--disable-background-networking",
     "--disable-component-update",
     "--disable-sync",
-    "--window-size=1280,1700",
+    "--window-size=1280,1000",
 ];
 
 /// How long the browser may take after a load to make its own requests (the favicon).
@@ -106,6 +106,31 @@ impl WebDriverCompatibleCommand for BrowserLog {
             http::Method::POST,
             Some(json!({"type": "browser"}).to_string()),
         )
+    }
+}
+
+/// A Chrome DevTools command through chromedriver.
+#[derive(Debug)]
+struct Cdp {
+    cmd: &'static str,
+    params: Value,
+}
+
+impl WebDriverCompatibleCommand for Cdp {
+    fn endpoint(
+        &self,
+        base_url: &url::Url,
+        session_id: Option<&str>,
+    ) -> Result<url::Url, url::ParseError> {
+        base_url.join(&format!(
+            "session/{}/goog/cdp/execute",
+            session_id.unwrap_or_default()
+        ))
+    }
+
+    fn method_and_body(&self, _: &url::Url) -> (http::Method, Option<String>) {
+        let body = json!({"cmd": self.cmd, "params": self.params});
+        (http::Method::POST, Some(body.to_string()))
     }
 }
 
@@ -257,6 +282,13 @@ impl Browser {
         n.as_u64().expect("a count") as usize
     }
 
+    async fn cdp(&self, cmd: &'static str, params: Value) {
+        self.client
+            .issue_cmd(Cdp { cmd, params })
+            .await
+            .unwrap_or_else(|e| panic!("{cmd}: {e}"));
+    }
+
     /// What the browser drew for the `svg` that `selector` finds (its first).
     pub async fn picture(&self, selector: &str) -> Picture {
         let found = self
@@ -277,16 +309,21 @@ impl Browser {
         self.client.find(Locator::Css(selector)).await.is_ok()
     }
 
-    /// A PNG of the whole page (the window grown to fit it), written to each path.
+    /// A PNG of the whole page (the viewport stretched to its height), written to each path.
     pub async fn screenshot(&self, paths: &[PathBuf]) {
         let height = self
             .client
             .execute("return document.documentElement.scrollHeight;", vec![])
             .await
             .expect("the script runs");
-        let height = height.as_u64().unwrap_or(1700).clamp(600, 6000) as u32;
-        self.client.set_window_size(1280, height).await.unwrap();
+        let height = height.as_u64().unwrap_or(1700).clamp(600, 8000);
+        let metrics =
+            json!({"width": 1280, "height": height, "deviceScaleFactor": 1, "mobile": false});
+        self.cdp("Emulation.setDeviceMetricsOverride", metrics)
+            .await;
         let png = self.client.screenshot().await.expect("a screenshot");
+        self.cdp("Emulation.clearDeviceMetricsOverride", json!({}))
+            .await;
         assert!(png.starts_with(b"\x89PNG"), "the screenshot is a PNG");
         for path in paths {
             if let Some(dir) = path.parent() {
