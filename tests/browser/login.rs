@@ -86,6 +86,14 @@ async fn check_cookie_over_http(app: &TestApp, name: &str) {
         "{set_cookie}"
     );
     let cookie = set_cookie.split(';').next().unwrap().to_string();
+    for away in ["//elsewhere.example/", "https://elsewhere.example/"] {
+        let answer = post_login(app, TOKEN, away).await;
+        let to = answer.headers()[LOCATION].to_str().unwrap().to_string();
+        assert!(
+            to.starts_with('/') && !to.starts_with("//"),
+            "{away} led to {to}"
+        );
+    }
 
     let get = |path: String, cookie: Option<&str>| {
         let r = http().get(format!("{}{path}", app.base));
