@@ -46,11 +46,7 @@ pub async fn follow_the_index(browser: &Browser, app: &TestApp, name: &str) {
         .for_url(&dashboard)
         .await
         .expect("the link leads to the dashboard");
-    let errors = browser.console_errors().await;
-    assert!(
-        errors.is_empty(),
-        "console errors on the dashboard: {errors:?}"
-    );
+    browser.assert_clean("the dashboard").await;
 }
 
 /// The dashboard (already loaded) shows each figure with its points and a link to its picture.
