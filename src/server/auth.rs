@@ -1,7 +1,7 @@
-//! Optional bearer-token auth on every route but /healthz and /login. Tokens are compared as
-//! SHA-256 digests in constant time, so neither their content nor their length leaks through
-//! timing. Browsers, which cannot send the header, may read (GET) with the dashboard's
-//! session cookie instead.
+//! Optional bearer-token auth on every route but /healthz, /login and /favicon.ico. Tokens
+//! are compared as SHA-256 digests in constant time, so neither their content nor their
+//! length leaks through timing. Browsers, which cannot send the header, may read (GET) with
+//! the dashboard's session cookie instead.
 
 use axum::extract::{Request, State};
 use axum::http::{header, Method, StatusCode};
@@ -26,7 +26,7 @@ pub async fn require_token(State(app): State<App>, request: Request, next: Next)
         return next.run(request).await;
     };
     let path = request.uri().path();
-    if path == "/healthz" || path == "/login" {
+    if matches!(path, "/healthz" | "/login" | "/favicon.ico") {
         return next.run(request).await;
     }
     let presented = request

@@ -109,12 +109,20 @@ async fn check_cookie_over_http(app: &TestApp, name: &str) {
     assert_eq!(with.status(), StatusCode::OK);
     let without = get(picture, None).send().await.unwrap();
     assert_ne!(without.status(), StatusCode::OK, "pictures need the cookie");
-    // The JSON API keeps to its bearer header.
-    let api = get(format!("/studies/{name}"), Some(&cookie))
+    // The cookie reads (the pages link to the JSON and CSV history) but never writes.
+    let read = get(format!("/studies/{name}"), Some(&cookie))
         .send()
         .await
         .unwrap();
-    assert_eq!(api.status(), StatusCode::UNAUTHORIZED);
+    assert_eq!(read.status(), StatusCode::OK);
+    let write = http()
+        .post(format!("{}/suggest", app.base))
+        .header(COOKIE, &cookie)
+        .json(&serde_json::json!({"study": name}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(write.status(), StatusCode::UNAUTHORIZED);
 }
 
 /// With `--token`, the browser logs in through the form, then sees the dashboard.

@@ -28,6 +28,7 @@ pub fn router() -> Router<App> {
     Router::new()
         .route("/", get(index))
         .route("/login", get(login::form).post(login::sign_in))
+        .route("/favicon.ico", get(favicon))
         .route("/studies/{name}/dashboard", get(dashboard))
         .route("/studies/{name}/observations.svg", get(observations_svg))
         .route("/studies/{name}/path.svg", get(path_svg))
@@ -70,6 +71,15 @@ fn svg(document: String) -> Response {
             (header::CACHE_CONTROL, "no-store"),
         ],
         document,
+    )
+        .into_response()
+}
+
+/// Browsers ask every page's server for an icon; "none" answers without a logged 404.
+async fn favicon() -> Response {
+    (
+        axum::http::StatusCode::NO_CONTENT,
+        [(header::CACHE_CONTROL, "max-age=86400")],
     )
         .into_response()
 }
