@@ -210,7 +210,7 @@ paths:
           content:
             application/yaml:
               schema:
-                type: string
+                type: object
         '401':
           description: missing or wrong bearer token
           content:
@@ -306,6 +306,7 @@ paths:
         required: true
         schema:
           type: string
+          pattern: ^[A-Za-z0-9._-]{1,64}$
       responses:
         '200':
           description: the design believed best at τ_max
@@ -600,7 +601,10 @@ paths:
         description: '`json` (default) or `csv`.'
         required: false
         schema:
-          $ref: '#/components/schemas/Format'
+          type: string
+          enum:
+          - json
+          - csv
       - name: after
         in: query
         description: Only observations with a larger id (pagination).
@@ -615,6 +619,7 @@ paths:
         schema:
           type: integer
           format: int64
+          minimum: 1
       responses:
         '200':
           description: the history in id order; with format=csv one row per observation and one column per parameter
@@ -684,6 +689,8 @@ paths:
         schema:
           type: integer
           format: int64
+          maximum: 10000
+          minimum: 1
       responses:
         '200':
           description: trials in id order
@@ -1072,13 +1079,18 @@ components:
           description: |-
             Θ′ to use exactly (each θ′ inside the box, evaluated at τ_max); default: the
             engine's own.
+          maxItems: 10000
+          minItems: 1
         points:
           type: array
           items:
             $ref: '#/components/schemas/PointIn'
           description: Candidates z = (θ, τ), 1 to 10000.
+          maxItems: 10000
+          minItems: 1
         study:
           type: string
+          pattern: ^[A-Za-z0-9._-]{1,64}$
       additionalProperties: false
     AcquisitionResponse:
       type: object
@@ -1159,7 +1171,9 @@ components:
             type: integer
             format: int64
             minimum: 0
-          description: Strictly increasing positive integers τ₁ < … < τ_max.
+          description: 1 to 1000 strictly increasing positive integers τ₁ < … < τ_max.
+          maxItems: 1000
+          minItems: 1
         checkpoints:
           type:
           - boolean
@@ -1172,15 +1186,16 @@ components:
           items:
             type: number
             format: double
-          description: One positive cost per budget; defaults to the budgets.
+          description: One cost per budget, each between 1e-12 and 1e20; defaults to the budgets.
         goal:
           $ref: '#/components/schemas/GoalName'
         initial_design:
           type:
           - integer
           - 'null'
-          description: Points of the Latin-hypercube initial design (default 10).
-          minimum: 0
+          description: Points of the Latin-hypercube initial design (1–10000, default 10).
+          maximum: 10000
+          minimum: 1
         lease_seconds:
           type:
           - integer
@@ -1204,6 +1219,9 @@ components:
           type: array
           items:
             $ref: '#/components/schemas/ParamSpec'
+          description: 1 to 1000 parameters with distinct names.
+          maxItems: 1000
+          minItems: 1
         strategy:
           oneOf:
           - type: 'null'
@@ -1223,6 +1241,7 @@ components:
       properties:
         study:
           type: string
+          pattern: ^[A-Za-z0-9._-]{1,64}$
         tau:
           type: integer
           format: int64
@@ -1262,6 +1281,7 @@ components:
           - string
           - 'null'
           description: Why the run failed (at most 2000 characters).
+          maxLength: 2000
       additionalProperties: false
     GoalName:
       type: string
@@ -1393,14 +1413,16 @@ components:
           - 'null'
           items:
             $ref: '#/components/schemas/ResultItem'
+          minItems: 1
         study:
           type: string
+          pattern: ^[A-Za-z0-9._-]{1,64}$
         tau:
           type:
           - integer
           - 'null'
           format: int64
-          minimum: 0
+          minimum: 1
         theta:
           type:
           - array
@@ -1418,12 +1440,15 @@ components:
           - number
           - 'null'
           format: double
+          maximum: 1000000000000
+          minimum: -1000000000000
         y_var:
           type:
           - number
           - 'null'
           format: double
           description: Within-environment variance of y (≥ 0).
+          minimum: 0
       additionalProperties: false
     ObserveResponse:
       type: object
@@ -1452,11 +1477,17 @@ components:
         high:
           type: number
           format: double
+          maximum: 1e100
+          minimum: -1e100
         low:
           type: number
           format: double
+          description: Bounds lie within ±1e100 and high − low ≥ 1e-100.
+          maximum: 1e100
+          minimum: -1e100
         name:
           type: string
+          minLength: 1
       additionalProperties: false
     PointIn:
       type: object
@@ -1486,8 +1517,11 @@ components:
           items:
             $ref: '#/components/schemas/PointIn'
           description: 1 to 10000 points.
+          maxItems: 10000
+          minItems: 1
         study:
           type: string
+          pattern: ^[A-Za-z0-9._-]{1,64}$
       additionalProperties: false
     PredictResponse:
       type: object
@@ -1567,15 +1601,18 @@ components:
         tau:
           type: integer
           format: int64
-          minimum: 0
+          minimum: 1
         y:
           type: number
           format: double
+          maximum: 1000000000000
+          minimum: -1000000000000
         y_var:
           type:
           - number
           - 'null'
           format: double
+          minimum: 0
       additionalProperties: false
     StateName:
       type: string
@@ -1708,11 +1745,14 @@ components:
           minimum: 1
         study:
           type: string
+          pattern: ^[A-Za-z0-9._-]{1,64}$
         worker:
           type:
           - string
           - 'null'
           description: 'Who runs the trials: a worker that holds live trials gets those back first.'
+          maxLength: 200
+          minLength: 1
       additionalProperties: false
     SuggestResponse:
       type: object

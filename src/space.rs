@@ -7,16 +7,20 @@ use serde::{Deserialize, Serialize};
 /// Why a specification, a design point or a budget was refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SpecError {
-    #[error("the space needs at least one parameter")]
-    EmptySpace,
-    #[error("parameter {name:?}: low {low} must be finite and below high {high}")]
+    #[error("the space needs 1 to {MAX_PARAMS} parameters, not {0}")]
+    BadDimension(usize),
+    #[error(
+        "parameter {name:?}: need low < high within ±{MAX_BOUND:e} and high - low >= {MIN_WIDTH:e} \
+         (got low {low}, high {high})"
+    )]
     BadInterval { name: String, low: f64, high: f64 },
     #[error("parameter names must be unique and non-empty; {0:?} is not")]
     BadParamName(String),
-    #[error("budgets must be a non-empty, strictly increasing list of positive integers")]
+    #[error("budgets must be a strictly increasing list of 1 to {MAX_BUDGETS} positive integers")]
     BadBudgets,
     #[error(
-        "costs must be positive finite numbers, one per budget ({budgets} budgets, {costs} costs)"
+        "costs must be numbers between {MIN_COST:e} and {MAX_COST:e}, one per budget \
+         ({budgets} budgets, {costs} costs)"
     )]
     BadCosts { budgets: usize, costs: usize },
     #[error("theta has {got} coordinates but the space has {want}")]
@@ -34,6 +38,15 @@ pub enum SpecError {
     #[error("initial_design must be between 1 and 10000, got {0}")]
     BadInitialDesign(usize),
 }
+
+/// Limits that keep the model's arithmetic finite: the GP works in θ's own units (squared
+/// distances over squared widths), and the acquisition divides by costs and sums them.
+pub const MAX_PARAMS: usize = 1000;
+pub const MAX_BUDGETS: usize = 1000;
+pub const MAX_BOUND: f64 = 1e100;
+pub const MIN_WIDTH: f64 = 1e-100;
+pub const MIN_COST: f64 = 1e-12;
+pub const MAX_COST: f64 = 1e20;
 
 /// One coordinate of Θ: a closed interval [low, high].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -94,14 +107,15 @@ impl Space {
         budgets: Vec<u64>,
         costs: Option<Vec<f64>>,
     ) -> Result<Self, SpecError> {
-        if params.is_empty() {
-            return Err(SpecError::EmptySpace);
+        if params.is_empty() || params.len() > MAX_PARAMS {
+            return Err(SpecError::BadDimension(params.len()));
         }
         for (i, p) in params.iter().enumerate() {
             if p.name.is_empty() || params[..i].iter().any(|q| q.name == p.name) {
                 return Err(SpecError::BadParamName(p.name.clone()));
             }
-            if !(p.low.is_finite() && p.high.is_finite() && p.low < p.high) {
+            let inside = |x: f64| x.abs() <= MAX_BOUND;
+            if !(inside(p.low) && inside(p.high) && p.width() >= MIN_WIDTH) {
                 return Err(SpecError::BadInterval {
                     name: p.name.clone(),
                     low: p.low,
@@ -109,11 +123,16 @@ impl Space {
                 });
             }
         }
-        if budgets.is_empty() || budgets[0] == 0 || budgets.windows(2).any(|w| w[0] >= w[1]) {
+        if budgets.is_empty()
+            || budgets.len() > MAX_BUDGETS
+            || budgets[0] == 0
+            || budgets.windows(2).any(|w| w[0] >= w[1])
+        {
             return Err(SpecError::BadBudgets);
         }
         let costs = costs.unwrap_or_else(|| budgets.iter().map(|&b| b as f64).collect());
-        if costs.len() != budgets.len() || costs.iter().any(|c| !(c.is_finite() && *c > 0.0)) {
+        if costs.len() != budgets.len() || costs.iter().any(|c| !(MIN_COST..=MAX_COST).contains(c))
+        {
             return Err(SpecError::BadCosts {
                 budgets: budgets.len(),
                 costs: costs.len(),
@@ -252,7 +271,7 @@ mod tests {
     fn rejects_bad_specs() {
         assert_eq!(
             Space::new(vec![], vec![1], None),
-            Err(SpecError::EmptySpace)
+            Err(SpecError::BadDimension(0))
         );
         assert!(matches!(
             Space::new(vec![p("a", 1.0, 1.0)], vec![1], None),
@@ -280,6 +299,47 @@ mod tests {
             Space::new(vec![p("a", 0.0, 1.0)], vec![1], Some(vec![-1.0])),
             Err(SpecError::BadCosts { .. })
         ));
+    }
+
+    #[test]
+    fn rejects_specs_whose_arithmetic_would_overflow() {
+        for (low, high) in [
+            (-1e308, 1e308),
+            (1e300, 1.5e300),
+            (0.0, 5e-324),
+            (0.0, 1e-101),
+        ] {
+            assert!(
+                matches!(
+                    Space::new(vec![p("a", low, high)], vec![1], None),
+                    Err(SpecError::BadInterval { .. })
+                ),
+                "[{low}, {high}]"
+            );
+        }
+        for (low, high) in [(-MAX_BOUND, MAX_BOUND), (0.0, MIN_WIDTH)] {
+            assert!(Space::new(vec![p("a", low, high)], vec![1], None).is_ok());
+        }
+        for cost in [1e-300, 1e-13, 1e21, f64::MAX] {
+            assert!(matches!(
+                Space::new(vec![p("a", 0.0, 1.0)], vec![1], Some(vec![cost])),
+                Err(SpecError::BadCosts { .. })
+            ));
+        }
+        // Default costs are the budgets, and every u64 budget is a valid cost.
+        assert!(Space::new(vec![p("a", 0.0, 1.0)], vec![1, u64::MAX], None).is_ok());
+        let many: Vec<Param> = (0..=MAX_PARAMS)
+            .map(|i| p(&format!("p{i}"), 0.0, 1.0))
+            .collect();
+        assert_eq!(
+            Space::new(many, vec![1], None),
+            Err(SpecError::BadDimension(MAX_PARAMS + 1))
+        );
+        let budgets: Vec<u64> = (1..=MAX_BUDGETS as u64 + 1).collect();
+        assert_eq!(
+            Space::new(vec![p("a", 0.0, 1.0)], budgets, None),
+            Err(SpecError::BadBudgets)
+        );
     }
 
     #[test]

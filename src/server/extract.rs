@@ -1,5 +1,6 @@
 //! Request extractors whose rejections are `AppError`s: a JSON body (kept also as parsed
-//! JSON, which Idempotency-Key compares), and path and query parameters.
+//! JSON, which Idempotency-Key compares; duplicate keys are refused), and path and query
+//! parameters.
 
 use axum::extract::{FromRequest, FromRequestParts, OptionalFromRequest, Request};
 use axum::http::header;
@@ -64,7 +65,11 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for JsonBody<T> {
                 format!("the body is not valid JSON (NaN and Infinity are not JSON): {e}"),
             )
         })?;
-        let value = serde_path_to_error::deserialize(&raw).map_err(|e| {
+        // Parsed again from the bytes, not from `raw`: a JSON object keeps only the last of
+        // duplicate keys, while the typed parse refuses them, so no two readers of one body
+        // (a proxy, a log, us) can disagree on what it says.
+        let mut de = serde_json::Deserializer::from_slice(&bytes);
+        let value = serde_path_to_error::deserialize(&mut de).map_err(|e| {
             let path = e.path().to_string();
             let inner = e.into_inner();
             if path == "." {

@@ -33,7 +33,7 @@ pub async fn healthz() -> Json<Health> {
 
 #[utoipa::path(get, operation_id = "get_openapi", path = "/openapi.yaml", tag = "service",
     responses(
-        (status = 200, description = "this document", content_type = "application/yaml", body = String),
+        (status = 200, description = "this document", content_type = "application/yaml", body = Object),
         (status = 401, description = "missing or wrong bearer token", body = ErrorBody),
     ),
     security((), ("bearer" = [])))]

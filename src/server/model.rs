@@ -28,6 +28,7 @@ const MAX_POINTS: usize = 10_000;
 #[serde(deny_unknown_fields)]
 #[into_params(parameter_in = Query)]
 pub struct RecommendationQuery {
+    #[param(pattern = "^[A-Za-z0-9._-]{1,64}$")]
     pub study: String,
 }
 
@@ -111,8 +112,10 @@ pub struct PointIn {
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct PredictRequest {
+    #[schema(pattern = "^[A-Za-z0-9._-]{1,64}$")]
     pub study: String,
     /// 1 to 10000 points.
+    #[schema(min_items = 1, max_items = 10000)]
     pub points: Vec<PointIn>,
 }
 
@@ -173,11 +176,14 @@ pub async fn predict(
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct AcquisitionRequest {
+    #[schema(pattern = "^[A-Za-z0-9._-]{1,64}$")]
     pub study: String,
     /// Candidates z = (θ, τ), 1 to 10000.
+    #[schema(min_items = 1, max_items = 10000)]
     pub points: Vec<PointIn>,
     /// Θ′ to use exactly (each θ′ inside the box, evaluated at τ_max); default: the
     /// engine's own.
+    #[schema(min_items = 1, max_items = 10000)]
     pub discretization: Option<Vec<Vec<f64>>>,
 }
 

@@ -33,10 +33,12 @@ pub enum Format {
 #[into_params(parameter_in = Query)]
 pub struct ObservationsQuery {
     /// `json` (default) or `csv`.
+    #[param(inline)]
     pub format: Option<Format>,
     /// Only observations with a larger id (pagination).
     pub after: Option<i64>,
     /// At most this many (default: all).
+    #[param(minimum = 1)]
     pub limit: Option<i64>,
 }
 

@@ -28,13 +28,18 @@ pub fn router() -> Router<App> {
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ObserveRequest {
+    #[schema(pattern = "^[A-Za-z0-9._-]{1,64}$")]
     pub study: String,
     pub trial: Option<i64>,
     pub theta: Option<Vec<f64>>,
+    #[schema(minimum = 1)]
     pub tau: Option<u64>,
+    #[schema(minimum = -1e12, maximum = 1e12)]
     pub y: Option<f64>,
     /// Within-environment variance of y (≥ 0).
+    #[schema(minimum = 0)]
     pub y_var: Option<f64>,
+    #[schema(min_items = 1)]
     pub results: Option<Vec<ResultItem>>,
 }
 
@@ -42,8 +47,11 @@ pub struct ObserveRequest {
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ResultItem {
+    #[schema(minimum = 1)]
     pub tau: u64,
+    #[schema(minimum = -1e12, maximum = 1e12)]
     pub y: f64,
+    #[schema(minimum = 0)]
     pub y_var: Option<f64>,
 }
 

@@ -28,8 +28,12 @@ pub fn router() -> Router<App> {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ParamSpec {
+    #[schema(min_length = 1)]
     pub name: String,
+    /// Bounds lie within ±1e100 and high − low ≥ 1e-100.
+    #[schema(minimum = -1e100, maximum = 1e100)]
     pub low: f64,
+    #[schema(minimum = -1e100, maximum = 1e100)]
     pub high: f64,
 }
 
@@ -68,14 +72,18 @@ pub struct CreateStudy {
     /// `[A-Za-z0-9._-]{1,64}`, not `.` or `..`.
     #[schema(pattern = "^[A-Za-z0-9._-]{1,64}$")]
     pub name: String,
+    /// 1 to 1000 parameters with distinct names.
+    #[schema(min_items = 1, max_items = 1000)]
     pub space: Vec<ParamSpec>,
-    /// Strictly increasing positive integers τ₁ < … < τ_max.
+    /// 1 to 1000 strictly increasing positive integers τ₁ < … < τ_max.
+    #[schema(min_items = 1, max_items = 1000)]
     pub budgets: Vec<u64>,
-    /// One positive cost per budget; defaults to the budgets.
+    /// One cost per budget, each between 1e-12 and 1e20; defaults to the budgets.
     pub costs: Option<Vec<f64>>,
     pub goal: GoalName,
     pub strategy: Option<StrategyName>,
-    /// Points of the Latin-hypercube initial design (default 10).
+    /// Points of the Latin-hypercube initial design (1–10000, default 10).
+    #[schema(minimum = 1, maximum = 10000)]
     pub initial_design: Option<usize>,
     /// Default 0, so identical creates match.
     pub seed: Option<u64>,

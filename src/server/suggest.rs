@@ -29,8 +29,10 @@ pub fn router() -> Router<App> {
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct SuggestRequest {
+    #[schema(pattern = "^[A-Za-z0-9._-]{1,64}$")]
     pub study: String,
     /// Who runs the trials: a worker that holds live trials gets those back first.
+    #[schema(min_length = 1, max_length = 200)]
     pub worker: Option<String>,
     /// How many trials (1–100, default 1).
     #[schema(minimum = 1, maximum = 100)]

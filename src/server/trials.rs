@@ -136,6 +136,7 @@ async fn view(app: &App, trial: TrialRow) -> Result<TrialView, AppError> {
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct EnqueueRequest {
+    #[schema(pattern = "^[A-Za-z0-9._-]{1,64}$")]
     pub study: String,
     pub theta: Vec<f64>,
     pub tau: u64,
@@ -228,6 +229,7 @@ pub async fn abandon(
 #[serde(deny_unknown_fields)]
 pub struct FailRequest {
     /// Why the run failed (at most 2000 characters).
+    #[schema(max_length = 2000)]
     pub reason: Option<String>,
 }
 
@@ -248,9 +250,10 @@ pub struct FailRequest {
 pub async fn fail(
     State(app): State<App>,
     Path(id): Path<i64>,
-    body: Option<JsonBody<FailRequest>>,
+    body: Option<JsonBody<Option<FailRequest>>>,
 ) -> Result<Json<TrialView>, AppError> {
-    let reason = body.and_then(|b| b.value.reason);
+    // No body, `null` and `{}` all mean "no reason", as the schema says.
+    let reason = body.and_then(|b| b.value).and_then(|r| r.reason);
     if reason.as_ref().is_some_and(|r| r.chars().count() > 2000) {
         return Err(AppError::invalid(
             "invalid_reason",
@@ -269,6 +272,7 @@ pub struct TrialsQuery {
     /// Only trials with a larger id (pagination).
     pub after: Option<i64>,
     /// At most this many (1–10000, default 1000).
+    #[param(minimum = 1, maximum = 10000)]
     pub limit: Option<i64>,
 }
 
