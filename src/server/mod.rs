@@ -12,6 +12,7 @@ mod model;
 mod observations;
 mod observe;
 pub mod openapi;
+mod serve;
 mod studies;
 mod suggest;
 mod trials;
@@ -163,9 +164,7 @@ pub async fn run(
 ) -> std::io::Result<()> {
     let store = app.store.clone();
     let purge = tokio::spawn(purge_idempotency(store.clone()));
-    let result = axum::serve(listener, router(app))
-        .with_graceful_shutdown(shutdown)
-        .await;
+    let result = serve::serve(listener, router(app), serve::HEADER_READ_TIMEOUT, shutdown).await;
     purge.abort();
     store.close().await;
     tracing::info!("stopped: every acknowledged write is on disk");
