@@ -129,12 +129,13 @@ paths:
       parameters:
       - name: Idempotency-Key
         in: header
-        description: retry-safe key
+        description: 'retry-safe key: 1 to 255 visible ASCII characters'
         required: false
         schema:
           type:
           - string
           - 'null'
+          pattern: ^[!-~]{1,255}$
       requestBody:
         content:
           application/json:
@@ -387,12 +388,13 @@ paths:
       parameters:
       - name: Idempotency-Key
         in: header
-        description: retry-safe key
+        description: 'retry-safe key: 1 to 255 visible ASCII characters'
         required: false
         schema:
           type:
           - string
           - 'null'
+          pattern: ^[!-~]{1,255}$
       requestBody:
         content:
           application/json:
@@ -733,12 +735,13 @@ paths:
       parameters:
       - name: Idempotency-Key
         in: header
-        description: retry-safe key
+        description: 'retry-safe key: 1 to 255 visible ASCII characters'
         required: false
         schema:
           type:
           - string
           - 'null'
+          pattern: ^[!-~]{1,255}$
       requestBody:
         content:
           application/json:
@@ -817,12 +820,13 @@ paths:
       parameters:
       - name: Idempotency-Key
         in: header
-        description: retry-safe key
+        description: 'retry-safe key: 1 to 255 visible ASCII characters'
         required: false
         schema:
           type:
           - string
           - 'null'
+          pattern: ^[!-~]{1,255}$
       requestBody:
         content:
           application/json:

@@ -26,7 +26,9 @@ pub async fn require_token(State(app): State<App>, request: Request, next: Next)
         .headers()
         .get(header::AUTHORIZATION)
         .and_then(|v| v.to_str().ok())
-        .and_then(|v| v.strip_prefix("Bearer "));
+        .and_then(|v| v.split_once(' '))
+        // The scheme is case-insensitive (RFC 9110 §11.1); the token is not.
+        .and_then(|(scheme, token)| scheme.eq_ignore_ascii_case("bearer").then_some(token));
     let ok = presented.is_some_and(|token| bool::from(digest(token).ct_eq(&expected)));
     if ok {
         next.run(request).await

@@ -151,7 +151,7 @@ fn render(result: &ObserveResult) -> Answer {
 }
 
 #[utoipa::path(post, path = "/observe", tag = "observations", request_body = ObserveRequest,
-    params(("Idempotency-Key" = Option<String>, Header, description = "retry-safe key")),
+    params(("Idempotency-Key" = Option<String>, Header, description = "retry-safe key: 1 to 255 visible ASCII characters", pattern = "^[!-~]{1,255}$")),
     responses(
         (status = 200, description = "stored (or an identical repeat)", body = ObserveResponse),
         (status = 400, description = "malformed JSON", body = ErrorBody),

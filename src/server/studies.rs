@@ -316,7 +316,7 @@ fn render_created(created: &StudyCreated) -> crate::store::Answer {
 }
 
 #[utoipa::path(post, operation_id = "create_study", path = "/studies", tag = "studies", request_body = CreateStudy,
-    params(("Idempotency-Key" = Option<String>, Header, description = "retry-safe key")),
+    params(("Idempotency-Key" = Option<String>, Header, description = "retry-safe key: 1 to 255 visible ASCII characters", pattern = "^[!-~]{1,255}$")),
     responses(
         (status = 201, description = "created", body = StudyView),
         (status = 200, description = "an identical study exists", body = StudyView),

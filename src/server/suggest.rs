@@ -96,7 +96,7 @@ fn engine_trial(row: TrialRow) -> Trial {
 }
 
 #[utoipa::path(post, path = "/suggest", tag = "trials", request_body = SuggestRequest,
-    params(("Idempotency-Key" = Option<String>, Header, description = "retry-safe key")),
+    params(("Idempotency-Key" = Option<String>, Header, description = "retry-safe key: 1 to 255 visible ASCII characters", pattern = "^[!-~]{1,255}$")),
     responses(
         (status = 200, description = "trials to run", body = SuggestResponse),
         (status = 400, description = "malformed JSON", body = ErrorBody),

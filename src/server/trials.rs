@@ -147,7 +147,7 @@ fn render_enqueued(trial: &TrialRow) -> Answer {
 }
 
 #[utoipa::path(post, operation_id = "enqueue_trial", path = "/trials", tag = "trials", request_body = EnqueueRequest,
-    params(("Idempotency-Key" = Option<String>, Header, description = "retry-safe key")),
+    params(("Idempotency-Key" = Option<String>, Header, description = "retry-safe key: 1 to 255 visible ASCII characters", pattern = "^[!-~]{1,255}$")),
     responses(
         (status = 201, description = "queued", body = TrialView),
         (status = 400, description = "malformed JSON", body = ErrorBody),

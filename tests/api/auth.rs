@@ -46,6 +46,24 @@ async fn with_a_token_every_route_but_healthz_needs_it() {
         .await;
     assert_error(&basic, StatusCode::UNAUTHORIZED, "unauthorized");
 
+    // The scheme is case-insensitive (RFC 9110), the token is not.
+    for (header, status) in [
+        ("bearer s3cret", StatusCode::OK),
+        ("BEARER s3cret", StatusCode::OK),
+        ("Bearer S3CRET", StatusCode::UNAUTHORIZED),
+        ("Bearer  s3cret", StatusCode::UNAUTHORIZED),
+        ("Bearers3cret", StatusCode::UNAUTHORIZED),
+    ] {
+        let answer = app
+            .send(
+                anonymous
+                    .get(url("/studies"))
+                    .header("authorization", header),
+            )
+            .await;
+        assert_eq!(answer.0, status, "{header}: {}", answer.1);
+    }
+
     // The helper's client sends the right token.
     app.create_study("a", json!({})).await;
     let (status, body) = app.get("/studies").await;
