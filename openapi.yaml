@@ -218,12 +218,13 @@ paths:
       parameters:
       - name: Idempotency-Key
         in: header
-        description: retry-safe key
+        description: 'retry-safe key: 1 to 255 visible ASCII characters'
         required: false
         schema:
           type:
           - string
           - 'null'
+          pattern: ^[!-~]{1,255}$
       requestBody:
         content:
           application/json:
@@ -299,7 +300,7 @@ paths:
           content:
             application/yaml:
               schema:
-                type: string
+                type: object
         '401':
           description: missing or wrong bearer token
           content:
@@ -395,6 +396,7 @@ paths:
         required: true
         schema:
           type: string
+          pattern: ^[A-Za-z0-9._-]{1,64}$
       responses:
         '200':
           description: the design believed best at τ_max
@@ -475,12 +477,13 @@ paths:
       parameters:
       - name: Idempotency-Key
         in: header
-        description: retry-safe key
+        description: 'retry-safe key: 1 to 255 visible ASCII characters'
         required: false
         schema:
           type:
           - string
           - 'null'
+          pattern: ^[!-~]{1,255}$
       requestBody:
         content:
           application/json:
@@ -755,7 +758,10 @@ paths:
         description: '`json` (default) or `csv`.'
         required: false
         schema:
-          $ref: '#/components/schemas/Format'
+          type: string
+          enum:
+          - json
+          - csv
       - name: after
         in: query
         description: Only observations with a larger id (pagination).
@@ -770,6 +776,7 @@ paths:
         schema:
           type: integer
           format: int64
+          minimum: 1
       responses:
         '200':
           description: the history in id order; with format=csv one row per observation and one column per parameter
@@ -1003,6 +1010,8 @@ paths:
         schema:
           type: integer
           format: int64
+          maximum: 10000
+          minimum: 1
       responses:
         '200':
           description: trials in id order
@@ -1045,12 +1054,13 @@ paths:
       parameters:
       - name: Idempotency-Key
         in: header
-        description: retry-safe key
+        description: 'retry-safe key: 1 to 255 visible ASCII characters'
         required: false
         schema:
           type:
           - string
           - 'null'
+          pattern: ^[!-~]{1,255}$
       requestBody:
         content:
           application/json:
@@ -1129,12 +1139,13 @@ paths:
       parameters:
       - name: Idempotency-Key
         in: header
-        description: retry-safe key
+        description: 'retry-safe key: 1 to 255 visible ASCII characters'
         required: false
         schema:
           type:
           - string
           - 'null'
+          pattern: ^[!-~]{1,255}$
       requestBody:
         content:
           application/json:
@@ -1391,13 +1402,18 @@ components:
           description: |-
             Θ′ to use exactly (each θ′ inside the box, evaluated at τ_max); default: the
             engine's own.
+          maxItems: 10000
+          minItems: 1
         points:
           type: array
           items:
             $ref: '#/components/schemas/PointIn'
           description: Candidates z = (θ, τ), 1 to 10000.
+          maxItems: 10000
+          minItems: 1
         study:
           type: string
+          pattern: ^[A-Za-z0-9._-]{1,64}$
       additionalProperties: false
     AcquisitionResponse:
       type: object
@@ -1478,7 +1494,9 @@ components:
             type: integer
             format: int64
             minimum: 0
-          description: Strictly increasing positive integers τ₁ < … < τ_max.
+          description: 1 to 1000 strictly increasing positive integers τ₁ < … < τ_max.
+          maxItems: 1000
+          minItems: 1
         checkpoints:
           type:
           - boolean
@@ -1491,15 +1509,16 @@ components:
           items:
             type: number
             format: double
-          description: One positive cost per budget; defaults to the budgets.
+          description: One cost per budget, each between 1e-12 and 1e20; defaults to the budgets.
         goal:
           $ref: '#/components/schemas/GoalName'
         initial_design:
           type:
           - integer
           - 'null'
-          description: Points of the Latin-hypercube initial design (default 10).
-          minimum: 0
+          description: Points of the Latin-hypercube initial design (1–10000, default 10).
+          maximum: 10000
+          minimum: 1
         lease_seconds:
           type:
           - integer
@@ -1523,6 +1542,9 @@ components:
           type: array
           items:
             $ref: '#/components/schemas/ParamSpec'
+          description: 1 to 1000 parameters with distinct names.
+          maxItems: 1000
+          minItems: 1
         strategy:
           oneOf:
           - type: 'null'
@@ -1542,6 +1564,7 @@ components:
       properties:
         study:
           type: string
+          pattern: ^[A-Za-z0-9._-]{1,64}$
         tau:
           type: integer
           format: int64
@@ -1581,6 +1604,7 @@ components:
           - string
           - 'null'
           description: Why the run failed (at most 2000 characters).
+          maxLength: 2000
       additionalProperties: false
     GoalName:
       type: string
@@ -1712,14 +1736,16 @@ components:
           - 'null'
           items:
             $ref: '#/components/schemas/ResultItem'
+          minItems: 1
         study:
           type: string
+          pattern: ^[A-Za-z0-9._-]{1,64}$
         tau:
           type:
           - integer
           - 'null'
           format: int64
-          minimum: 0
+          minimum: 1
         theta:
           type:
           - array
@@ -1737,12 +1763,15 @@ components:
           - number
           - 'null'
           format: double
+          maximum: 1000000000000
+          minimum: -1000000000000
         y_var:
           type:
           - number
           - 'null'
           format: double
           description: Within-environment variance of y (≥ 0).
+          minimum: 0
       additionalProperties: false
     ObserveResponse:
       type: object
@@ -1771,11 +1800,17 @@ components:
         high:
           type: number
           format: double
+          maximum: 1e100
+          minimum: -1e100
         low:
           type: number
           format: double
+          description: Bounds lie within ±1e100 and high − low ≥ 1e-100.
+          maximum: 1e100
+          minimum: -1e100
         name:
           type: string
+          minLength: 1
       additionalProperties: false
     PointIn:
       type: object
@@ -1805,8 +1840,11 @@ components:
           items:
             $ref: '#/components/schemas/PointIn'
           description: 1 to 10000 points.
+          maxItems: 10000
+          minItems: 1
         study:
           type: string
+          pattern: ^[A-Za-z0-9._-]{1,64}$
       additionalProperties: false
     PredictResponse:
       type: object
@@ -1886,15 +1924,18 @@ components:
         tau:
           type: integer
           format: int64
-          minimum: 0
+          minimum: 1
         y:
           type: number
           format: double
+          maximum: 1000000000000
+          minimum: -1000000000000
         y_var:
           type:
           - number
           - 'null'
           format: double
+          minimum: 0
       additionalProperties: false
     SignIn:
       type: object
@@ -2039,11 +2080,14 @@ components:
           minimum: 1
         study:
           type: string
+          pattern: ^[A-Za-z0-9._-]{1,64}$
         worker:
           type:
           - string
           - 'null'
           description: 'Who runs the trials: a worker that holds live trials gets those back first.'
+          maxLength: 200
+          minLength: 1
       additionalProperties: false
     SuggestResponse:
       type: object

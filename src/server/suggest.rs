@@ -29,8 +29,10 @@ pub fn router() -> Router<App> {
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct SuggestRequest {
+    #[schema(pattern = "^[A-Za-z0-9._-]{1,64}$")]
     pub study: String,
     /// Who runs the trials: a worker that holds live trials gets those back first.
+    #[schema(min_length = 1, max_length = 200)]
     pub worker: Option<String>,
     /// How many trials (1–100, default 1).
     #[schema(minimum = 1, maximum = 100)]
@@ -94,7 +96,7 @@ fn engine_trial(row: TrialRow) -> Trial {
 }
 
 #[utoipa::path(post, path = "/suggest", tag = "trials", request_body = SuggestRequest,
-    params(("Idempotency-Key" = Option<String>, Header, description = "retry-safe key")),
+    params(("Idempotency-Key" = Option<String>, Header, description = "retry-safe key: 1 to 255 visible ASCII characters", pattern = "^[!-~]{1,255}$")),
     responses(
         (status = 200, description = "trials to run", body = SuggestResponse),
         (status = 400, description = "malformed JSON", body = ErrorBody),
