@@ -30,6 +30,10 @@ pub struct ServeArgs {
     /// Request logs as human text or as JSON lines.
     #[arg(long, env = "BESD_LOG_FORMAT", value_enum, default_value = "text")]
     pub log_format: LogFormat,
+    /// Threads for model work (fits, acquisition); 0 means one per core. They run at a lower
+    /// priority than request handling, so using every core does not slow the HTTP side.
+    #[arg(long, env = "BESD_ENGINE_THREADS", default_value_t = 0)]
+    pub engine_threads: usize,
 }
 
 fn init_logs(format: LogFormat) {
@@ -50,6 +54,7 @@ pub fn run(args: ServeArgs) -> Result<(), CliError> {
         return Err(CliError::usage("--token must not be empty"));
     }
     init_logs(args.log_format);
+    server::compute::configure(args.engine_threads);
     let runtime = tokio::runtime::Runtime::new().context("cannot start the async runtime")?;
     runtime.block_on(async {
         let store = Store::open(&args.db)

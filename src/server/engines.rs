@@ -115,7 +115,7 @@ impl EngineGuard {
         self.sync().await?;
         let mut engine = self.slot.engine.take().expect("synced");
         let recorded = self.slot.recorded;
-        let joined = tokio::task::spawn_blocking(move || {
+        let joined = super::compute::run(move || {
             let result = work(&mut engine);
             let fits = engine.take_new_fits();
             let changed = engine.n() != recorded || !fits.is_empty();

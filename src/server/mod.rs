@@ -1,6 +1,7 @@
 //! The HTTP service: shared state, one router per resource, and the serve loop.
 
 mod auth;
+pub mod compute;
 mod domain;
 mod engines;
 mod error;
