@@ -4,6 +4,7 @@ use std::time::Duration;
 use besd::store::Store;
 use reqwest::StatusCode;
 use serde_json::{json, Value};
+use sqlx::migrate::Migrator;
 use sqlx::{Connection, SqliteConnection};
 use tempfile::TempDir;
 
@@ -148,9 +149,7 @@ async fn a_full_disk_is_503_and_the_service_recovers() {
     assert_eq!(answer["n"], stored + 1);
 }
 
-/// Only one migration exists so far, so there is no older schema to migrate from; what can
-/// go wrong today is a database written by a newer besd. It is refused with a clear error
-/// and left as it was.
+/// A database written by a newer besd is refused with a clear error and left as it was.
 #[tokio::test]
 async fn a_database_from_a_newer_schema_is_refused_unchanged() {
     let dir = Arc::new(TempDir::new().unwrap());
@@ -176,4 +175,115 @@ async fn a_database_from_a_newer_schema_is_refused_unchanged() {
         .await
         .unwrap();
     assert_eq!(studies, 1);
+}
+
+/// A database at schema version 1 (0001 applied by sqlx itself, the history written with raw
+/// SQL as that version's besd stored it) opens, migrates forward, keeps its history, and the
+/// table the later migration adds is in use.
+#[tokio::test]
+async fn a_database_at_schema_version_1_migrates_forward() {
+    // The stored spec is canonical JSON with every default filled in: take it from the server
+    // rather than write it by hand.
+    let scratch = spawn_app().await;
+    scratch.create_study("s", json!({})).await;
+    let spec: String = sqlx::query_scalar("SELECT spec FROM studies")
+        .fetch_one(&mut connect(&scratch.dir).await)
+        .await
+        .unwrap();
+    scratch.stop().await;
+
+    let dir = Arc::new(TempDir::new().unwrap());
+    let v1 = TempDir::new().unwrap();
+    let initial = concat!(env!("CARGO_MANIFEST_DIR"), "/migrations/0001_initial.sql");
+    std::fs::copy(initial, v1.path().join("0001_initial.sql")).unwrap();
+    let url = format!("sqlite://{}?mode=rwc", db_path(&dir).display());
+    let mut conn = SqliteConnection::connect(&url).await.unwrap();
+    Migrator::new(v1.path())
+        .await
+        .unwrap()
+        .run(&mut conn)
+        .await
+        .unwrap();
+    let lease_expires_at = besd::store::now_ms() + 3_600_000;
+    let history = [
+        "INSERT INTO studies (id, name, spec, n_observations, created_at)
+         VALUES (1, 's', ?, 5, 1700000000000)",
+        "INSERT INTO trials (id, study_id, theta, tau, state, phase, acquisition, tag, worker,
+                             lease_seconds, lease_expires_at, created_at, updated_at)
+         VALUES (1, 1, '[0.25,0.5]', 30, 'complete', 'user', NULL, NULL, 'w1', 600, NULL,
+                 1700000000001, 1700000000002),
+                (2, 1, '[0.75,-1.0]', 10, 'pending', 'user', NULL, NULL, 'w2', 600, ?,
+                 1700000000003, 1700000000003)",
+        "INSERT INTO observations (id, study_id, trial_id, seq, theta, tau, y, y_var, created_at)
+         VALUES (1, 1, NULL, 1, '[0.1,1.5]', 10, 3.5, NULL, 1700000000010),
+                (2, 1, NULL, 2, '[0.9,-1.5]', 100, 2.25, 0.01, 1700000000011),
+                (3, 1, NULL, 3, '[0.5,0.0]', 30, 0.5, NULL, 1700000000012),
+                (4, 1, 1, 4, '[0.25,0.5]', 30, 1.0, NULL, 1700000000013),
+                (5, 1, NULL, 5, '[0.4,0.2]', 10, 0.75, NULL, 1700000000014)",
+    ];
+    sqlx::query(history[0])
+        .bind(&spec)
+        .execute(&mut conn)
+        .await
+        .unwrap();
+    sqlx::query(history[1])
+        .bind(lease_expires_at)
+        .execute(&mut conn)
+        .await
+        .unwrap();
+    sqlx::query(history[2]).execute(&mut conn).await.unwrap();
+    conn.close().await.unwrap();
+    assert_eq!(
+        versions(&dir).await,
+        vec![1],
+        "the database starts at version 1"
+    );
+
+    let app = spawn_in(dir.clone(), None).await;
+    let (status, study) = app.get("/studies/s").await;
+    assert_eq!(status, StatusCode::OK, "{study}");
+    assert_eq!(study["n_observations"], 5);
+    let (_, listed) = app.get("/studies/s/observations").await;
+    let ys: Vec<f64> = listed["observations"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|o| o["y"].as_f64().unwrap())
+        .collect();
+    assert_eq!(ys, vec![3.5, 2.25, 0.5, 1.0, 0.75]);
+    let (_, trials) = app.get("/studies/s/trials").await;
+    let states: Vec<&str> = trials["trials"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t["state"].as_str().unwrap())
+        .collect();
+    assert_eq!(states, vec!["complete", "pending"]);
+
+    let (status, recommended) = app.get("/recommendation?study=s").await;
+    assert_eq!(status, StatusCode::OK, "{recommended}");
+    assert_eq!(recommended["n"], 5);
+    let dir = app.stop().await;
+    assert_eq!(versions(&dir).await, vec![1, 2], "migrated to version 2");
+    let recorded: Vec<(i64, String)> =
+        sqlx::query_as("SELECT n, theta FROM recommendations WHERE study_id = 1")
+            .fetch_all(&mut connect(&dir).await)
+            .await
+            .unwrap();
+    let theta: Vec<f64> = serde_json::from_str(&recorded[0].1).unwrap();
+    assert_eq!(recorded.len(), 1, "{recorded:?}");
+    assert_eq!(recorded[0].0, 5);
+    assert_eq!(json!(theta), recommended["theta"]);
+}
+
+async fn connect(dir: &TempDir) -> SqliteConnection {
+    let url = format!("sqlite://{}", db_path(dir).display());
+    SqliteConnection::connect(&url).await.unwrap()
+}
+
+async fn versions(dir: &TempDir) -> Vec<i64> {
+    sqlx::query_scalar("SELECT version FROM _sqlx_migrations WHERE success ORDER BY version")
+        .fetch_all(&mut connect(dir).await)
+        .await
+        .unwrap()
 }
