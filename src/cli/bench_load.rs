@@ -1,28 +1,31 @@
-//! `besd bench-load`: the service under load, over loopback HTTP against a real server on a
-//! fresh database (WAL, synchronous=FULL), beside the baseline it has to beat: one SQLite
-//! connection committing one row per transaction. Prints a Markdown table.
+//! `besd bench-load`: the service under load, over loopback HTTP against a real `besd serve`
+//! (a child process, started from this same binary with its default settings) on a fresh
+//! database (WAL, synchronous=FULL), beside the baseline it has to beat: one SQLite connection
+//! committing one row per transaction. Prints a Markdown table.
 //!
 //! 1. baseline: one connection, one INSERT per transaction, for `--seconds`;
 //! 2. `/observe` from `--clients` concurrent clients, for `--seconds`;
 //! 3. `/suggest` on a study of `--suggest-n` observations, repeated, while the same clients
 //!    post observations to another study; the observe latencies counted there are those of
 //!    requests that ran entirely while a suggest was computing.
+//!
+//! The server is a process of its own so that its CPU time is its own: the table reports it
+//! per observe beside the load generator's. Both still share the machine's cores.
 
 use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
 use std::str::FromStr;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use anyhow::{anyhow, ensure, Context};
+use anyhow::{anyhow, bail, ensure, Context};
 use clap::Args;
 use serde_json::{json, Value};
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqliteSynchronous};
 use sqlx::{ConnectOptions, Connection};
 
 use super::CliError;
-use crate::server::{self, App};
-use crate::store::Store;
 
 #[derive(Debug, Args)]
 pub struct BenchLoadArgs {
@@ -41,6 +44,9 @@ pub struct BenchLoadArgs {
     /// Directory for the scratch databases (default: the system's temporary directory).
     #[arg(long)]
     pub dir: Option<PathBuf>,
+    /// Passed to the server's `--engine-threads` (0: one per core).
+    #[arg(long, default_value_t = 0)]
+    pub engine_threads: usize,
 }
 
 pub fn run(args: BenchLoadArgs) -> Result<(), CliError> {
@@ -48,6 +54,11 @@ pub fn run(args: BenchLoadArgs) -> Result<(), CliError> {
         return Err(CliError::usage(
             "--clients, --seconds and --suggests must be positive",
         ));
+    }
+    if args.suggest_n < INITIAL_DESIGN {
+        return Err(CliError::usage(format!(
+            "--suggest-n must be at least {INITIAL_DESIGN}, the initial design, so suggestions come from the model"
+        )));
     }
     let dir = args.dir.clone().unwrap_or_else(std::env::temp_dir);
     let scratch = dir.join(format!("besd-bench-load-{}", std::process::id()));
@@ -102,15 +113,8 @@ async fn bench(args: &BenchLoadArgs, scratch: &Path) -> anyhow::Result<()> {
         )
     );
 
-    let store = Store::open(&scratch.join("besd.db"))
-        .await
-        .map_err(|e| anyhow!("{e}"))?;
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await?;
-    let base = format!("http://{}", listener.local_addr()?);
-    let (stop_server, stopped) = tokio::sync::oneshot::channel::<()>();
-    let server = tokio::spawn(server::run(listener, App::new(store, None), async {
-        let _ = stopped.await;
-    }));
+    let server = Server::start(scratch, args.engine_threads).await?;
+    let base = server.base.clone();
     let client = reqwest::Client::builder()
         .pool_max_idle_per_host(args.clients)
         .build()?;
@@ -121,10 +125,18 @@ async fn bench(args: &BenchLoadArgs, scratch: &Path) -> anyhow::Result<()> {
     // 2. Observe throughput.
     let running = Arc::new(AtomicBool::new(true));
     let clients = spawn_observers(&client, &base, "observe", args.clients, running.clone());
+    let cpu = (
+        cpu_seconds("self")?,
+        cpu_seconds(&server.child.id().to_string())?,
+    );
     let started = Instant::now();
     tokio::time::sleep(seconds).await;
     running.store(false, Ordering::Relaxed);
     let elapsed = started.elapsed().as_secs_f64();
+    let cpu = (
+        cpu_seconds("self")? - cpu.0,
+        cpu_seconds(&server.child.id().to_string())? - cpu.1,
+    );
     let mut observes = Latencies::default();
     for c in clients {
         observes.0.extend(c.await??.into_iter().map(|(_, d)| d));
@@ -136,6 +148,15 @@ async fn bench(args: &BenchLoadArgs, scratch: &Path) -> anyhow::Result<()> {
             args.clients,
             Some(elapsed)
         )
+    );
+
+    let per = |seconds: f64| seconds * 1e6 / observes.0.len().max(1) as f64;
+    println!(
+        "\nCPU time per observe: server {:.0} µs, load generator {:.0} µs ({:.0} % of {} cores busy).\n",
+        per(cpu.1),
+        per(cpu.0),
+        100.0 * (cpu.0 + cpu.1) / elapsed / cores() as f64,
+        cores()
     );
 
     // 3. Suggest at n observations, under concurrent observes to another study.
@@ -214,10 +235,118 @@ async fn bench(args: &BenchLoadArgs, scratch: &Path) -> anyhow::Result<()> {
         during.0.len()
     );
 
-    let _ = stop_server.send(());
-    server.await??;
-    Ok(())
+    server.stop()
 }
+
+/// `besd serve` as a child process on a free loopback port.
+struct Server {
+    child: Child,
+    base: String,
+}
+
+impl Server {
+    async fn start(scratch: &Path, engine_threads: usize) -> anyhow::Result<Server> {
+        // A port the system just handed out and nobody else is bound to.
+        let port = std::net::TcpListener::bind("127.0.0.1:0")?
+            .local_addr()?
+            .port();
+        let log = std::fs::File::create(scratch.join("serve.log"))?;
+        let child = Command::new(std::env::current_exe()?)
+            .arg("serve")
+            .arg("--addr")
+            .arg(format!("127.0.0.1:{port}"))
+            .arg("--db")
+            .arg(scratch.join("besd.db"))
+            .arg("--engine-threads")
+            .arg(engine_threads.to_string())
+            .env_remove("BESD_TOKEN")
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(log)
+            .spawn()
+            .context("cannot start besd serve")?;
+        let mut server = Server {
+            child,
+            base: format!("http://127.0.0.1:{port}"),
+        };
+        let healthz = format!("{}/healthz", server.base);
+        let deadline = Instant::now() + Duration::from_secs(30);
+        loop {
+            if let Some(status) = server.child.try_wait()? {
+                bail!(
+                    "besd serve exited ({status}); see {}",
+                    scratch.join("serve.log").display()
+                );
+            }
+            if reqwest::get(&healthz)
+                .await
+                .is_ok_and(|r| r.status().is_success())
+            {
+                return Ok(server);
+            }
+            ensure!(
+                Instant::now() < deadline,
+                "besd serve did not answer within 30 s"
+            );
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    }
+
+    /// SIGTERM, then waits for the graceful shutdown.
+    fn stop(mut self) -> anyhow::Result<()> {
+        #[cfg(unix)]
+        // SAFETY: kill only reads its integer arguments; the pid is our own child's.
+        unsafe {
+            libc::kill(self.child.id() as libc::pid_t, libc::SIGTERM);
+        }
+        #[cfg(not(unix))]
+        self.child.kill()?;
+        let status = self.child.wait()?;
+        ensure!(
+            status.success() || cfg!(not(unix)),
+            "besd serve ended with {status}"
+        );
+        Ok(())
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        // On an early error: never leave the server running.
+        if matches!(self.child.try_wait(), Ok(None)) {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+/// User plus system CPU time of a process so far, from /proc/<pid>/stat (Linux); 0 elsewhere.
+fn cpu_seconds(pid: &str) -> anyhow::Result<f64> {
+    let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
+        return Ok(0.0);
+    };
+    // The command name (field 2) may hold spaces; the fields after its ")" do not.
+    let fields: Vec<&str> = stat
+        .rsplit_once(')')
+        .ok_or_else(|| anyhow!("unreadable /proc/{pid}/stat"))?
+        .1
+        .split_whitespace()
+        .collect();
+    let ticks: f64 = fields[11].parse::<f64>()? + fields[12].parse::<f64>()?;
+    #[cfg(unix)]
+    // SAFETY: sysconf only reads its argument.
+    let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
+    #[cfg(not(unix))]
+    let hz = 100.0;
+    Ok(ticks / hz)
+}
+
+fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// Initial design of the studies: suggestions come from the model after this many.
+const INITIAL_DESIGN: usize = 5;
 
 async fn create_study(client: &reqwest::Client, base: &str, name: &str) -> anyhow::Result<()> {
     let spec = json!({
@@ -225,7 +354,7 @@ async fn create_study(client: &reqwest::Client, base: &str, name: &str) -> anyho
         "space": [{"name": "a", "low": 0.0, "high": 1.0}, {"name": "b", "low": 0.0, "high": 1.0}],
         "budgets": [10, 30, 100],
         "goal": "minimize",
-        "initial_design": 5,
+        "initial_design": INITIAL_DESIGN,
     });
     post(client, base, "/studies", &spec).await.map(|_| ())
 }

@@ -6,7 +6,7 @@ use sqlx::{Row, SqliteConnection};
 
 use super::idempotency::{self, Idem, Written};
 use super::rows::{now_ms, theta_json, ObservationRow, TrialStatus};
-use super::trials::{by_id, ensure_study};
+use super::trials::by_id;
 use super::{Store, StoreError, StoreResult};
 
 /// One result of a trial at budget `tau`.
@@ -182,7 +182,7 @@ async fn import(
     if let Some(answer) = idempotency::replayed(conn, idem.as_ref()).await? {
         return Ok(Written::Replay(answer));
     }
-    ensure_study(conn, study_id).await?;
+    // `insert` refuses a deleted study itself.
     let (id, n) = insert(conn, study_id, None, &obs.theta, obs.tau, obs.y, obs.y_var).await?;
     let result = ObserveResult {
         observations: vec![id],

@@ -127,6 +127,7 @@ impl Writer {
     }
 }
 
+/// Runs `sql`, which may be several statements, in one round trip.
 async fn exec(conn: &mut SqliteConnection, sql: &'static str) -> StoreResult<()> {
     sqlx::query(sql).execute(conn).await?;
     Ok(())
@@ -160,11 +161,16 @@ async fn commit_batch(conn: &mut SqliteConnection, batch: Vec<Box<dyn Job>>) {
     let mut replies = Vec::with_capacity(batch.len());
     let mut broken = None;
     let mut jobs = batch.into_iter();
+    // Every statement is a round trip to the connection's thread, which costs more than the
+    // statement itself: closing one job's savepoint and opening the next is one round trip,
+    // and COMMIT closes the last.
+    let mut open = "SAVEPOINT job";
     for job in jobs.by_ref() {
-        if let Err(error) = exec(conn, "SAVEPOINT job").await {
+        if let Err(error) = exec(conn, open).await {
             broken = Some((error, Some(job)));
             break;
         }
+        open = "RELEASE job; SAVEPOINT job";
         // A bug in one job must not take the only writer down with it: its caller loses the
         // answer (503) and the savepoint undoes whatever it had done.
         let ran = AssertUnwindSafe(job.run(conn)).catch_unwind().await;
@@ -178,15 +184,13 @@ async fn commit_batch(conn: &mut SqliteConnection, batch: Vec<Box<dyn Job>>) {
                 Some(StoreError::Unavailable("a write job panicked".into()))
             }
         };
-        let mut ended = Ok(());
         if let Some(cause) = refused {
             // SQLite rolls the whole transaction back itself on some errors (a full disk,
             // I/O): the savepoint is gone then, and the job's own error is the one to report.
-            ended = exec(conn, "ROLLBACK TO job").await.map_err(|_| cause);
-        }
-        if let Err(error) = ended.and(exec(conn, "RELEASE job").await) {
-            broken = Some((error, None));
-            break;
+            if let Err(error) = exec(conn, "ROLLBACK TO job").await.map_err(|_| cause) {
+                broken = Some((error, None));
+                break;
+            }
         }
     }
     let result = match broken {
