@@ -5,7 +5,6 @@
 //! (WAL, synchronous=FULL). Reads use a separate pool of read-only connections, which WAL
 //! lets run beside the writer. With a single writer no client ever sees "database is locked".
 
-mod checkpoint;
 mod fits;
 mod idempotency;
 mod observations;
@@ -17,14 +16,12 @@ mod writer;
 
 use std::path::Path;
 use std::str::FromStr;
-use std::sync::Arc;
 use std::time::Duration;
 
 use sqlx::sqlite::{
     SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions, SqliteSynchronous,
 };
 use sqlx::{ConnectOptions, Connection, SqliteConnection};
-use tokio::sync::Mutex;
 
 pub use idempotency::{Answer, Idem, IdemKey, Written};
 pub use observations::{Import, ObserveResult, ResultIn};
@@ -34,7 +31,6 @@ pub use rows::{
 pub use studies::StudyCreated;
 pub use trials::{Handout, LeaseChange, NewTrial, TrialFilter};
 
-use checkpoint::Checkpointer;
 use writer::Writer;
 
 /// Why a store operation did not happen. Everything but `Unavailable` is the caller's doing.
@@ -70,7 +66,6 @@ pub type StoreResult<T> = Result<T, StoreError>;
 pub struct Store {
     writer: Writer,
     reads: SqlitePool,
-    checkpoints: Arc<Mutex<Option<Checkpointer>>>,
 }
 
 const READERS: u32 = 4;
@@ -91,11 +86,8 @@ impl Store {
             .foreign_keys(true)
             .busy_timeout(busy)
             .disable_statement_logging();
-        // The checkpointer copies the WAL back, not the writer's commits (see checkpoint.rs).
-        let writing = options.clone().pragma("wal_autocheckpoint", "0");
-        let mut conn = SqliteConnection::connect_with(&writing).await?;
+        let mut conn = SqliteConnection::connect_with(&options).await?;
         sqlx::migrate!("./migrations").run(&mut conn).await?;
-        let checkpointer = SqliteConnection::connect_with(&options).await?;
         let reads = SqlitePoolOptions::new()
             .max_connections(READERS)
             .connect_with(options.read_only(true))
@@ -103,17 +95,12 @@ impl Store {
         Ok(Store {
             writer: Writer::start(conn),
             reads,
-            checkpoints: Arc::new(Mutex::new(Some(Checkpointer::start(checkpointer)))),
         })
     }
 
     /// Finishes the queued writes, then closes every connection. The writer closes last, so
     /// it checkpoints the WAL into the main file.
     pub async fn close(&self) {
-        let checkpoints = self.checkpoints.lock().await.take();
-        if let Some(checkpoints) = checkpoints {
-            checkpoints.stop().await;
-        }
         self.reads.close().await;
         self.writer.close().await;
     }
