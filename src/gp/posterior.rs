@@ -1,13 +1,23 @@
 //! The GP posterior by a Cholesky factor kept in packed rows: row i of L is contiguous, so
 //! appending an observation (or a fantasy) is one forward solve, O(n²), and both triangular
-//! solves run over contiguous memory. A full factorisation is the same append done n times.
-//! No matrix is ever inverted.
+//! solves run over contiguous memory. No matrix is ever inverted.
+//!
+//! Many rows at once (a model built from scratch, or caught up after a pause) are factored in
+//! aligned blocks of `BLOCK` rows by dense level-3 kernels (see `block`): rows of every
+//! complete block [bB, (b+1)B) come from the blocked algorithm, the rows of the last, partial
+//! block from forward solves. `extend` restores that form, recomputing a block that appends
+//! completed row by row, so the factor's bits depend on the data alone, not on how `extend`
+//! calls were grouped: a restarted server that rebuilds its model in one call answers exactly
+//! as the one that grew it observation by observation. `append` (fantasies) stays one forward
+//! solve.
 //!
 //! Total noise of a point is max(λ + v, jitter); when the factorisation meets a non-positive
 //! pivot the jitter grows tenfold and the factor is rebuilt, so it never fails. The jitter in
 //! force is published with the model.
 
+use super::block::{self, BLOCK};
 use super::kernel::Kernel;
+use rayon::prelude::*;
 
 #[derive(Debug, Clone)]
 pub struct Posterior {
@@ -21,6 +31,8 @@ pub struct Posterior {
     raw_noise: Vec<f64>,
     y: Vec<f64>,
     chol: Vec<f64>,
+    /// Rows 0..blocked of `chol` are complete blocks factored by the blocked algorithm.
+    blocked: usize,
     /// β = L⁻¹ (y − m), extended by each append.
     beta: Vec<f64>,
     /// α = K⁻¹ (y − m) = L⁻ᵀ β.
@@ -43,6 +55,7 @@ impl Posterior {
             raw_noise: Vec::new(),
             y: Vec::new(),
             chol: Vec::new(),
+            blocked: 0,
             beta: Vec::new(),
             alpha: Vec::new(),
         }
@@ -98,12 +111,68 @@ impl Posterior {
             self.taus.push(tau);
             self.raw_noise.push(noise);
             self.y.push(y);
-            let i = self.y.len() - 1;
-            if !self.factor_row(i) {
-                self.refactor();
-            }
+        }
+        if !self.factor_from(self.beta.len()) {
+            self.refactor();
         }
         self.update_alpha();
+    }
+
+    /// Factors every complete block from `blocked` on, then forward-solves the remaining rows
+    /// from `from` (the rows factored so far) or from the last block recomputed, whichever is
+    /// later; false on a non-positive pivot.
+    fn factor_from(&mut self, from: usize) -> bool {
+        let n = self.n();
+        let mut next = from;
+        while self.blocked + BLOCK <= n {
+            if !self.factor_block(self.blocked) {
+                return false;
+            }
+            self.blocked += BLOCK;
+            next = self.blocked;
+        }
+        (next..n).all(|i| self.factor_row(i))
+    }
+
+    /// Rows s..s+BLOCK of L and their β by the blocked algorithm (rows 0..s in place).
+    fn factor_block(&mut self, s: usize) -> bool {
+        self.chol.truncate(s * (s + 1) / 2);
+        self.beta.truncate(s);
+        let k = BLOCK;
+        // Kernel values cost as much as the flops at small d: they are filled in parallel,
+        // each by the same call (same argument order) as in `factor_row`, so the bits agree.
+        let mut cross = vec![0.0; s * k];
+        cross
+            .par_chunks_mut(s.max(1))
+            .enumerate()
+            .for_each(|(r, col)| {
+                let (ti, i) = (self.taus[s + r], s + r);
+                for (j, c) in col.iter_mut().enumerate() {
+                    *c = self
+                        .kernel
+                        .k(self.theta(i), ti, self.theta(j), self.taus[j]);
+                }
+            });
+        let mut corner = vec![0.0; k * k];
+        for (c, col) in corner.chunks_mut(k).enumerate() {
+            let j = s + c;
+            col[c] = self.kernel.prior_var(self.taus[j]) + self.raw_noise[j].max(self.jitter);
+            for (r, v) in col.iter_mut().enumerate().skip(c + 1) {
+                let i = s + r;
+                *v = self
+                    .kernel
+                    .k(self.theta(i), self.taus[i], self.theta(j), self.taus[j]);
+            }
+        }
+        if !block::factor_rows(&mut self.chol, s, &mut cross, &mut corner) {
+            return false;
+        }
+        for i in s..s + k {
+            let r = self.row(i);
+            let b = (self.y[i] - self.prior_mean - dot(&r[..i], &self.beta)) / r[i];
+            self.beta.push(b);
+        }
+        true
     }
 
     /// Computes row i of L (rows 0..i are in place) and β_i; false on a non-positive pivot.
@@ -139,7 +208,8 @@ impl Posterior {
             self.jitter = (self.jitter * 10.0).max(1e-12 * scale);
             self.chol.clear();
             self.beta.clear();
-            if (0..self.y.len()).all(|i| self.factor_row(i)) {
+            self.blocked = 0;
+            if self.factor_from(0) {
                 return;
             }
         }
@@ -479,6 +549,154 @@ mod tests {
             assert!((dm[j] - (ma - mb) / (2.0 * e)).abs() < 1e-6);
             assert!((p.mean_grad(&th, 5.0).1[j] - dm[j]).abs() < 1e-12);
             assert!((dv[j] - (va - vb) / (2.0 * e)).abs() < 1e-6);
+        }
+    }
+
+    fn points(dt: &Data) -> Vec<(Vec<f64>, f64, f64, f64)> {
+        (0..dt.y.len())
+            .map(|i| (dt.thetas[i].clone(), dt.taus[i], dt.y[i], dt.noise[i]))
+            .collect()
+    }
+
+    /// The reference: one forward solve per row, as `append` always does.
+    fn by_rows(k: &Kernel, m: f64, jitter: f64, pts: &[(Vec<f64>, f64, f64, f64)]) -> Posterior {
+        let mut p = Posterior::prior(k.clone(), m, jitter);
+        for (t, tau, y, v) in pts {
+            p.append(t, *tau, *y, *v);
+        }
+        p
+    }
+
+    fn max_rel(a: &[f64], b: &[f64]) -> f64 {
+        assert_eq!(a.len(), b.len());
+        let scale = b.iter().fold(0.0f64, |s, x| s.max(x.abs())).max(1e-300);
+        a.iter()
+            .zip(b)
+            .fold(0.0f64, |e, (x, y)| e.max((x - y).abs()))
+            / scale
+    }
+
+    fn bits(p: &Posterior) -> Vec<u64> {
+        (p.chol.iter().chain(&p.beta).chain(&p.alpha))
+            .map(|x| x.to_bits())
+            .chain([p.jitter.to_bits()])
+            .collect()
+    }
+
+    #[test]
+    fn blocked_factor_matches_rows_and_a_dense_cholesky() {
+        let k = kernel(3);
+        let b = BLOCK;
+        for n in [1, 2, b - 1, b, b + 1, 2 * b + 1, 600] {
+            let dt = data(n, 3, n as u64);
+            let pts = points(&dt);
+            let rows = by_rows(&k, 0.4, 1e-10, &pts);
+            // Dense K + noise and nalgebra's Cholesky, independent of both packed paths.
+            let kxx = DMatrix::from_fn(n, n, |i, j| {
+                k.k(&dt.thetas[i], dt.taus[i], &dt.thetas[j], dt.taus[j])
+                    + if i == j { dt.noise[i] } else { 0.0 }
+            });
+            let l = kxx.cholesky().expect("SPD").l();
+            let dense: Vec<f64> = (0..n)
+                .flat_map(|i| (0..=i).map(move |j| (i, j)))
+                .map(|(i, j)| l[(i, j)])
+                .collect();
+            assert!(max_rel(&rows.chol, &dense) < 1e-10);
+            // Already factored: m rows; then k = n − m new ones in one call.
+            for m in [
+                0,
+                1,
+                n.saturating_sub(b + 1),
+                n.saturating_sub(b),
+                n.saturating_sub(b - 1),
+                n - 1,
+                n,
+            ] {
+                let mut p = Posterior::prior(k.clone(), 0.4, 1e-10);
+                p.extend(pts[..m].iter().cloned());
+                p.extend(pts[m..].iter().cloned());
+                assert_eq!(p.blocked, n / b * b, "n {n} m {m}");
+                let e = max_rel(&p.chol, &dense);
+                assert!(e < 1e-10, "n {n} m {m}: factor off by {e:e}");
+                assert!(max_rel(&p.chol, &rows.chol) < 1e-10);
+                assert!(max_rel(&p.beta, &rows.beta) < 1e-10);
+                assert!(max_rel(&p.alpha, &rows.alpha) < 1e-10);
+                assert_eq!(p.jitter(), rows.jitter());
+                for tau in [2.0, 10.0] {
+                    let at = [0.3, 0.7, 0.5];
+                    let ((m1, v1), (m2, v2)) = (p.mean_var(&at, tau), rows.mean_var(&at, tau));
+                    assert!((m1 - m2).abs() < 1e-10 * m2.abs().max(1.0));
+                    assert!((v1 - v2).abs() < 1e-10);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_bits_depend_on_the_data_not_on_how_calls_were_grouped() {
+        let k = kernel(2);
+        let n = 2 * BLOCK + 37;
+        let pts = points(&data(n, 2, 11));
+        let mut whole = Posterior::prior(k.clone(), 0.2, 1e-10);
+        whole.extend(pts.iter().cloned());
+        // Uneven chunks, some points appended one by one in between (completing blocks).
+        let mut grown = Posterior::prior(k.clone(), 0.2, 1e-10);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
+        let mut i = 0;
+        while i < n {
+            let c = rng.random_range(1..=BLOCK + 20).min(n - i);
+            if rng.random::<bool>() {
+                grown.extend(pts[i..i + c].iter().cloned());
+            } else {
+                for (t, tau, y, v) in &pts[i..i + c] {
+                    grown.append(t, *tau, *y, *v);
+                }
+                grown.extend(std::iter::empty());
+            }
+            i += c;
+        }
+        assert_eq!(bits(&grown), bits(&whole));
+        // Same bits on a second run and whatever the number of threads filling the kernel.
+        for threads in [1, 3] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let again = pool.install(|| {
+                let mut p = Posterior::prior(k.clone(), 0.2, 1e-10);
+                p.extend(pts.iter().cloned());
+                p
+            });
+            assert_eq!(bits(&again), bits(&whole));
+        }
+    }
+
+    #[test]
+    fn near_singular_blocks_escalate_the_jitter_as_rows_do() {
+        // 30 distinct points each observed 9 times with no noise: K is singular.
+        let k = kernel(2);
+        let dt = data(30, 2, 4);
+        let f = |t: &[f64]| (3.0 * t[0]).sin() + t[1];
+        let pts: Vec<_> = (0..9 * BLOCK / 4)
+            .map(|i| {
+                let t = dt.thetas[i % 30].clone();
+                let y = f(&t);
+                (t, 10.0, y, 0.0)
+            })
+            .collect();
+        let rows = by_rows(&k, 0.0, 0.0, &pts);
+        let mut p = Posterior::prior(k.clone(), 0.0, 0.0);
+        p.extend(pts.iter().cloned());
+        assert!(p.blocked >= 2 * BLOCK);
+        assert!(p.jitter() > 0.0);
+        assert_eq!(p.jitter(), rows.jitter());
+        for t in &dt.thetas {
+            let ((m1, v1), (m2, v2)) = (p.mean_var(t, 10.0), rows.mean_var(t, 10.0));
+            assert!(
+                (m1 - f(t)).abs() < 1e-6 && (m1 - m2).abs() < 1e-6,
+                "{m1} {m2}"
+            );
+            assert!(v1 < 1e-6 && (v1 - v2).abs() < 1e-6);
         }
     }
 }

@@ -25,7 +25,9 @@ use sqlx::{ConnectOptions, Connection, SqliteConnection};
 
 pub use idempotency::{Answer, Idem, IdemKey, Written};
 pub use observations::{Import, ObserveResult, ResultIn};
-pub use rows::{now_ms, FitRow, ObservationRow, RecommendationRow, StudyRow, StudyStats, TrialRow, TrialStatus};
+pub use rows::{
+    now_ms, FitRow, ObservationRow, RecommendationRow, StudyRow, StudyStats, TrialRow, TrialStatus,
+};
 pub use studies::StudyCreated;
 pub use trials::{Handout, LeaseChange, NewTrial, TrialFilter};
 
