@@ -12,7 +12,7 @@ use crate::store::RecommendationRow;
 const REFRESH_SECONDS: u32 = 15;
 
 const STYLE: &str = "
-body { font-family: system-ui, sans-serif; margin: 1.5rem auto; max-width: 1340px; color: #222; }
+body { font-family: system-ui, sans-serif; margin: 1.5rem auto; padding: 0 1rem; max-width: 1340px; color: #222; }
 h1 { font-size: 1.5rem; margin-bottom: 0.2rem; }
 h2 { font-size: 1.1rem; margin-top: 1.6rem; }
 table { border-collapse: collapse; margin: 0.4rem 0; }
