@@ -1264,15 +1264,18 @@ mod tests {
                 (vec![0.5, 1.0], 30),
             ];
             let (mean, var) = e.predict(&points).unwrap();
-            for (p, (pm, pv)) in points.iter().zip(mean.iter().zip(&var)) {
+            let mean_only = e.predict_mean(&points).unwrap();
+            for (i, (p, (pm, pv))) in points.iter().zip(mean.iter().zip(&var)).enumerate() {
                 let kx =
                     nalgebra::DVector::from_fn(n, |i, _| k(&obs[i].theta, obs[i].tau, &p.0, p.1));
                 let dm = m.prior_mean + kx.dot(&w);
                 let dv = k(&p.0, p.1, &p.0, p.1) - kx.dot(&lu.solve(&kx).unwrap());
-                assert!(
-                    (pm - dm).abs() < 1e-8 * (1.0 + dm.abs()),
-                    "n {n}: {pm} vs {dm}"
-                );
+                for got in [*pm, mean_only[i]] {
+                    assert!(
+                        (got - dm).abs() < 1e-8 * (1.0 + dm.abs()),
+                        "n {n}: {got} vs {dm}"
+                    );
+                }
                 assert!((pv - dv).abs() < 1e-8, "n {n}: {pv} vs {dv}");
             }
         }
