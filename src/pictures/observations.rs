@@ -105,6 +105,9 @@ fn draw(c: &ObservationsChart, root: &Root) -> Result<(), String> {
         .draw()
         .map_err(fail)?;
 
+    // The spans clamp huge values, so a point beyond them is drawn at the edge: plotters'
+    // pixel arithmetic overflows on coordinates far outside its range.
+    let inside = |(x, y): (f64, f64)| (x.clamp(x0, x1), y.clamp(y0, y1));
     let ink = RGBColor(30, 30, 30);
     // Each run of steps with a known std gets one band polygon.
     let steps: Vec<(f64, f64, &BeliefPoint)> = belief
@@ -119,11 +122,11 @@ fn draw(c: &ObservationsChart, root: &Root) -> Result<(), String> {
         let mut outline = Vec::with_capacity(4 * run.len());
         for &(from, to, b) in run {
             let top = b.mean + half_band(b).unwrap_or(0.0);
-            outline.extend([(from, top), (to, top)]);
+            outline.extend([inside((from, top)), inside((to, top))]);
         }
         for &(from, to, b) in run.iter().rev() {
             let bottom = b.mean - half_band(b).unwrap_or(0.0);
-            outline.extend([(to, bottom), (from, bottom)]);
+            outline.extend([inside((to, bottom)), inside((from, bottom))]);
         }
         chart
             .draw_series(std::iter::once(Polygon::new(outline, ink.mix(0.12))))
@@ -132,7 +135,7 @@ fn draw(c: &ObservationsChart, root: &Root) -> Result<(), String> {
     if !steps.is_empty() {
         let line = steps
             .iter()
-            .flat_map(|&(from, to, b)| [(from, b.mean), (to, b.mean)]);
+            .flat_map(|&(from, to, b)| [inside((from, b.mean)), inside((to, b.mean))]);
         chart
             .draw_series(LineSeries::new(line, ink.stroke_width(2)))
             .map_err(fail)?;
@@ -140,10 +143,13 @@ fn draw(c: &ObservationsChart, root: &Root) -> Result<(), String> {
 
     let radius = if dots.len() > 2000 { 2 } else { 3 };
     chart
-        .draw_series(
-            dots.iter()
-                .map(|d| Circle::new((d.cost, d.y), radius, category(d.budget).mix(0.75).filled())),
-        )
+        .draw_series(dots.iter().map(|d| {
+            Circle::new(
+                inside((d.cost, d.y)),
+                radius,
+                category(d.budget).mix(0.75).filled(),
+            )
+        }))
         .map_err(fail)?;
     if dots.is_empty() {
         note(
@@ -173,6 +179,25 @@ mod tests {
     use crate::pictures::testing::{parse, Dot};
 
     const BUDGETS: [u64; 3] = [200, 600, 1000];
+
+    #[test]
+    fn values_beyond_the_clamped_span_are_drawn_at_its_edge() {
+        // Found by the property test: a y past ±1e300 used to overflow plotters' pixels.
+        for y in [-1.957_717_915_441_675_7e307, f64::MAX, -f64::MAX] {
+            let dot = ObservationDot {
+                cost: 0.0,
+                y,
+                budget: 0,
+            };
+            let belief = BeliefPoint {
+                cost: 0.0,
+                mean: y,
+                std: Some(f64::MAX),
+            };
+            let p = parse(&svg(&[dot], &[belief], false));
+            assert_eq!(p.circles.len(), 1, "{y}");
+        }
+    }
 
     fn svg(dots: &[ObservationDot], belief: &[BeliefPoint], maximize: bool) -> String {
         observations_svg(&ObservationsChart {
