@@ -93,7 +93,11 @@ impl EngineGuard {
             }
         }
         if fresh {
-            slot.recorded = self.store.last_recommended_n(self.study.id).await?;
+            slot.recorded = self
+                .store
+                .last_recommendation(self.study.id)
+                .await?
+                .map_or(0, |r| r.n);
             let engine = slot.engine.as_mut().expect("engine was just built");
             for row in self.store.fits(self.study.id).await? {
                 match serde_json::from_str::<Fit>(&row.fit) {

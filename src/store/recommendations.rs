@@ -38,13 +38,21 @@ impl Store {
 
     /// The study's recommendations in the order they were made.
     pub async fn recommendations(&self, study_id: i64) -> StoreResult<Vec<RecommendationRow>> {
-        let rows = sqlx::query(
-            "SELECT n, theta, mean, std, created_at FROM recommendations
-             WHERE study_id = ? ORDER BY id",
-        )
-        .bind(study_id)
-        .fetch_all(&self.reads)
-        .await?;
+        self.recommendations_where(study_id, "ORDER BY id").await
+    }
+
+    async fn recommendations_where(
+        &self,
+        study_id: i64,
+        order: &'static str,
+    ) -> StoreResult<Vec<RecommendationRow>> {
+        let sql = format!(
+            "SELECT n, theta, mean, std, created_at FROM recommendations WHERE study_id = ? {order}"
+        );
+        let rows = sqlx::query(&sql)
+            .bind(study_id)
+            .fetch_all(&self.reads)
+            .await?;
         rows.iter()
             .map(|row| {
                 Ok(RecommendationRow {
@@ -58,14 +66,14 @@ impl Store {
             .collect()
     }
 
-    /// The model size of the study's latest recommendation, 0 when there is none.
-    pub async fn last_recommended_n(&self, study_id: i64) -> StoreResult<usize> {
-        let n: Option<i64> = sqlx::query_scalar(
-            "SELECT n FROM recommendations WHERE study_id = ? ORDER BY id DESC LIMIT 1",
-        )
-        .bind(study_id)
-        .fetch_optional(&self.reads)
-        .await?;
-        Ok(n.unwrap_or(0) as usize)
+    /// The study's latest recommendation.
+    pub async fn last_recommendation(
+        &self,
+        study_id: i64,
+    ) -> StoreResult<Option<RecommendationRow>> {
+        Ok(self
+            .recommendations_where(study_id, "ORDER BY id DESC LIMIT 1")
+            .await?
+            .pop())
     }
 }

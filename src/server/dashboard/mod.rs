@@ -98,7 +98,7 @@ pub async fn index(State(app): State<App>) -> Result<Response, AppError> {
         let stats = app.store.study_stats(row.id).await?;
         rows.push(IndexRow {
             view: super::studies::StudyView::new(&study, row.n_observations, &stats),
-            last: app.store.recommendations(row.id).await?.pop(),
+            last: app.store.last_recommendation(row.id).await?,
         });
     }
     Ok(html(pages::index(&rows)))
