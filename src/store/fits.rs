@@ -1,5 +1,6 @@
 //! Every model fit the engine makes, so a restarted server restores them instead of refitting.
 
+use rusqlite::params;
 use sqlx::Row;
 
 use super::rows::{now_ms, FitRow};
@@ -10,21 +11,15 @@ impl Store {
     pub async fn insert_fits(&self, study_id: i64, fits: Vec<String>) -> StoreResult<()> {
         self.writer
             .run(move |c| {
-                Box::pin(async move {
-                    let at = now_ms();
-                    for fit in fits {
-                        sqlx::query(
-                            "INSERT INTO fits (study_id, fit, fitted_at)
-                             SELECT id, ?, ? FROM studies WHERE id = ?",
-                        )
-                        .bind(fit)
-                        .bind(at)
-                        .bind(study_id)
-                        .execute(&mut *c)
-                        .await?;
-                    }
-                    Ok(())
-                })
+                let at = now_ms();
+                let mut insert = c.prepare_cached(
+                    "INSERT INTO fits (study_id, fit, fitted_at)
+                     SELECT id, ?, ? FROM studies WHERE id = ?",
+                )?;
+                for fit in fits {
+                    insert.execute(params![fit, at, study_id])?;
+                }
+                Ok(())
             })
             .await
     }

@@ -1,9 +1,9 @@
 //! Idempotency-Key answers, stored in the same transaction as the effect they answer.
 
+use rusqlite::{params, Connection};
 use serde::{Deserialize, Serialize};
-use sqlx::{Row, SqliteConnection};
 
-use super::rows::now_ms;
+use super::rows::{now_ms, Columns};
 use super::{Store, StoreError, StoreResult};
 
 /// Answers are kept this long (24 h).
@@ -48,76 +48,66 @@ fn reused(key: &IdemKey) -> StoreError {
     }
 }
 
-async fn lookup<'e, E>(executor: E, key: &IdemKey) -> StoreResult<Option<Answer>>
-where
-    E: sqlx::SqliteExecutor<'e>,
-{
-    let row = sqlx::query(
-        "SELECT request, status, response FROM idempotency
-         WHERE route = ? AND key = ? AND created_at > ?",
-    )
-    .bind(key.route)
-    .bind(&key.key)
-    .bind(now_ms() - KEEP_MS)
-    .fetch_optional(executor)
-    .await?;
-    let Some(row) = row else { return Ok(None) };
-    let request: String = row.try_get("request")?;
-    if request != key.request {
+const LOOKUP: &str = "SELECT request, status, response FROM idempotency
+    WHERE route = ? AND key = ? AND created_at > ?";
+
+/// The stored answer in `row`, if the request is the same one.
+fn answer_in(row: &impl Columns, key: &IdemKey) -> StoreResult<Answer> {
+    if row.get::<String>("request")? != key.request {
         return Err(reused(key));
     }
-    let status: i64 = row.try_get("status")?;
-    Ok(Some(Answer {
-        status: status as u16,
-        body: row.try_get("response")?,
-    }))
+    Ok(Answer {
+        status: row.get::<i64>("status")? as u16,
+        body: row.get("response")?,
+    })
 }
 
 /// The answer already stored under this key, checked inside the writing transaction.
-pub(super) async fn replayed<T>(
-    conn: &mut SqliteConnection,
+pub(super) fn replayed<T>(
+    conn: &Connection,
     idem: Option<&Idem<T>>,
 ) -> StoreResult<Option<Answer>> {
-    match idem {
-        Some(idem) => lookup(conn, &idem.key).await,
-        None => Ok(None),
-    }
+    let Some(Idem { key, .. }) = idem else {
+        return Ok(None);
+    };
+    let mut stmt = conn.prepare_cached(LOOKUP)?;
+    let mut rows = stmt.query(params![key.route, key.key, now_ms() - KEEP_MS])?;
+    rows.next()?.map(|row| answer_in(row, key)).transpose()
 }
 
 /// Stores the answer of a fresh effect, in the effect's transaction.
-pub(super) async fn record<T>(
-    conn: &mut SqliteConnection,
-    idem: Option<Idem<T>>,
-    value: &T,
-) -> StoreResult<()> {
+pub(super) fn record<T>(conn: &Connection, idem: Option<Idem<T>>, value: &T) -> StoreResult<()> {
     let Some(idem) = idem else { return Ok(()) };
     let answer = (idem.render)(value);
-    sqlx::query(
+    conn.prepare_cached(
         "INSERT OR REPLACE INTO idempotency (route, key, request, status, response, created_at)
          VALUES (?, ?, ?, ?, ?, ?)",
-    )
-    .bind(idem.key.route)
-    .bind(&idem.key.key)
-    .bind(&idem.key.request)
-    .bind(answer.status as i64)
-    .bind(&answer.body)
-    .bind(now_ms())
-    .execute(conn)
-    .await?;
+    )?
+    .execute(params![
+        idem.key.route,
+        idem.key.key,
+        idem.key.request,
+        answer.status,
+        answer.body,
+        now_ms()
+    ])?;
     Ok(())
 }
 
-pub(super) async fn purge(conn: &mut SqliteConnection, before: i64) -> StoreResult<u64> {
-    let done = sqlx::query("DELETE FROM idempotency WHERE created_at <= ?")
-        .bind(before)
-        .execute(conn)
-        .await?;
-    Ok(done.rows_affected())
+pub(super) fn purge(conn: &Connection, before: i64) -> StoreResult<u64> {
+    let deleted = conn.execute("DELETE FROM idempotency WHERE created_at <= ?", [before])?;
+    Ok(deleted as u64)
 }
 
 impl Store {
     /// The stored answer for this key, if any (409 when the body differs).
     pub async fn idempotent_answer(&self, key: &IdemKey) -> StoreResult<Option<Answer>> {
-        lookup(&self.reads, key).await
+        let row = sqlx::query(LOOKUP)
+            .bind(key.route)
+            .bind(&key.key)
+            .bind(now_ms() - KEEP_MS)
+            .fetch_optional(&self.reads)
+            .await?;
+        row.map(|row| answer_in(&row, key)).transpose()
     }
 }

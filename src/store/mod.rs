@@ -1,9 +1,11 @@
 //! The SQLite repository: the only code that speaks SQL.
 //!
-//! Writes go through one writer task that batches whatever is queued into one transaction
+//! Writes go through one writer thread that batches whatever is queued into one transaction
 //! (group commit) and acknowledges each request only after that transaction is durable
 //! (WAL, synchronous=FULL). Reads use a separate pool of read-only connections, which WAL
 //! lets run beside the writer. With a single writer no client ever sees "database is locked".
+//! sqlx owns the schema (migrations/) and the reads; the writer uses rusqlite (writer.rs says
+//! why).
 
 mod fits;
 mod idempotency;
@@ -22,6 +24,7 @@ use sqlx::sqlite::{
     SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions, SqliteSynchronous,
 };
 use sqlx::{ConnectOptions, Connection, SqliteConnection};
+use tokio::task::spawn_blocking;
 
 pub use idempotency::{Answer, Idem, IdemKey, Written};
 pub use observations::{Import, ObserveResult, ResultIn};
@@ -49,6 +52,12 @@ pub enum StoreError {
 
 impl From<sqlx::Error> for StoreError {
     fn from(error: sqlx::Error) -> Self {
+        StoreError::Unavailable(error.to_string())
+    }
+}
+
+impl From<rusqlite::Error> for StoreError {
+    fn from(error: rusqlite::Error) -> Self {
         StoreError::Unavailable(error.to_string())
     }
 }
@@ -88,12 +97,17 @@ impl Store {
             .disable_statement_logging();
         let mut conn = SqliteConnection::connect_with(&options).await?;
         sqlx::migrate!("./migrations").run(&mut conn).await?;
+        conn.close().await?;
+        let file = path.to_owned();
+        let conn = spawn_blocking(move || writing_connection(&file, busy))
+            .await
+            .map_err(|e| StoreError::Unavailable(format!("cannot open the writer: {e}")))??;
         let reads = SqlitePoolOptions::new()
             .max_connections(READERS)
             .connect_with(options.read_only(true))
             .await?;
         Ok(Store {
-            writer: Writer::start(conn),
+            writer: Writer::start(conn)?,
             reads,
         })
     }
@@ -116,9 +130,27 @@ impl Store {
     pub async fn purge_idempotency(&self, max_age_ms: i64) -> StoreResult<u64> {
         let before = now_ms() - max_age_ms;
         self.writer
-            .run(move |c| Box::pin(idempotency::purge(c, before)))
+            .run(move |c| idempotency::purge(c, before))
             .await
     }
+}
+
+/// The writer's connection: the same durability and integrity as the pool's, and room in the
+/// statement cache for every write statement.
+fn writing_connection(path: &Path, busy: Duration) -> StoreResult<rusqlite::Connection> {
+    let conn = rusqlite::Connection::open(path)?;
+    conn.busy_timeout(busy)?;
+    let mode: String =
+        conn.pragma_update_and_check(None, "journal_mode", "WAL", |row| row.get(0))?;
+    if !mode.eq_ignore_ascii_case("wal") {
+        return Err(StoreError::Unavailable(format!(
+            "the database refuses WAL mode (journal_mode = {mode})"
+        )));
+    }
+    conn.pragma_update(None, "synchronous", "FULL")?;
+    conn.pragma_update(None, "foreign_keys", "ON")?;
+    conn.set_prepared_statement_cache_capacity(64);
+    Ok(conn)
 }
 
 impl Store {
@@ -129,10 +161,9 @@ impl Store {
         let sql = format!("PRAGMA {pragma}");
         self.writer
             .run(move |c| {
-                Box::pin(async move {
-                    sqlx::query(&sql).execute(c).await?;
-                    Ok(())
-                })
+                // Some pragmas answer a row (the new value); it is not needed.
+                c.prepare(&sql)?.query([])?.next()?;
+                Ok(())
             })
             .await
     }
@@ -147,5 +178,42 @@ impl Store {
             .execute(&self.reads)
             .await?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The writer's connection, opened apart from sqlx's, must be durable (synchronous=FULL:
+    /// an acknowledged write survives a power cut, not only a killed process), keep foreign
+    /// keys (deleting a study cascades) and run in WAL (reads go on beside it).
+    #[tokio::test]
+    async fn the_writer_is_durable_and_keeps_foreign_keys() {
+        let dir = tempfile::TempDir::new().unwrap();
+        let store = Store::open(&dir.path().join("besd.db")).await.unwrap();
+        let pragmas = store
+            .writer
+            .run(|c| {
+                let get = |name: &str| -> StoreResult<String> {
+                    Ok(c.query_row(&format!("PRAGMA {name}"), [], |row| {
+                        row.get::<_, rusqlite::types::Value>(0)
+                            .map(|v| format!("{v:?}"))
+                    })?)
+                };
+                Ok([
+                    get("synchronous")?,
+                    get("foreign_keys")?,
+                    get("journal_mode")?,
+                ])
+            })
+            .await
+            .unwrap();
+        assert_eq!(
+            pragmas,
+            ["Integer(2)", "Integer(1)", "Text(\"wal\")"],
+            "synchronous=FULL is 2"
+        );
+        store.close().await;
     }
 }

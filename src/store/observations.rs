@@ -1,8 +1,8 @@
 //! Observations: results of a trial (one per budget, repeats answered, conflicts refused) and
 //! imports without a trial (every one a new replicate).
 
+use rusqlite::{params, Connection, OptionalExtension};
 use serde::{Deserialize, Serialize};
-use sqlx::{Row, SqliteConnection};
 
 use super::idempotency::{self, Idem, Written};
 use super::rows::{now_ms, theta_json, ObservationRow, TrialStatus};
@@ -34,8 +34,8 @@ pub struct ObserveResult {
     pub n: i64,
 }
 
-async fn insert(
-    conn: &mut SqliteConnection,
+fn insert(
+    conn: &Connection,
     study_id: i64,
     trial_id: Option<i64>,
     theta: &[f64],
@@ -43,46 +43,45 @@ async fn insert(
     y: f64,
     y_var: Option<f64>,
 ) -> StoreResult<(i64, i64)> {
-    let seq: i64 = sqlx::query_scalar(
-        "UPDATE studies SET n_observations = n_observations + 1 WHERE id = ?
-         RETURNING n_observations",
-    )
-    .bind(study_id)
-    .fetch_optional(&mut *conn)
-    .await?
-    .ok_or_else(|| StoreError::NotFound {
-        code: "study_not_found",
-        message: "the study was deleted".into(),
-    })?;
-    let id = sqlx::query(
+    let seq: i64 = conn
+        .prepare_cached(
+            "UPDATE studies SET n_observations = n_observations + 1 WHERE id = ?
+             RETURNING n_observations",
+        )?
+        .query_row([study_id], |row| row.get(0))
+        .optional()?
+        .ok_or_else(|| StoreError::NotFound {
+            code: "study_not_found",
+            message: "the study was deleted".into(),
+        })?;
+    conn.prepare_cached(
         "INSERT INTO observations (study_id, trial_id, seq, theta, tau, y, y_var, created_at)
          VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
-    )
-    .bind(study_id)
-    .bind(trial_id)
-    .bind(seq)
-    .bind(theta_json(theta))
-    .bind(tau as i64)
-    .bind(y)
-    .bind(y_var)
-    .bind(now_ms())
-    .execute(&mut *conn)
-    .await?
-    .last_insert_rowid();
-    Ok((id, seq))
+    )?
+    .execute(params![
+        study_id,
+        trial_id,
+        seq,
+        theta_json(theta),
+        tau as i64,
+        y,
+        y_var,
+        now_ms()
+    ])?;
+    Ok((conn.last_insert_rowid(), seq))
 }
 
-async fn observe_trial(
-    conn: &mut SqliteConnection,
+fn observe_trial(
+    conn: &Connection,
     study_id: i64,
     trial_id: i64,
     results: Vec<ResultIn>,
     idem: Option<Idem<ObserveResult>>,
 ) -> StoreResult<Written<ObserveResult>> {
-    if let Some(answer) = idempotency::replayed(conn, idem.as_ref()).await? {
+    if let Some(answer) = idempotency::replayed(conn, idem.as_ref())? {
         return Ok(Written::Replay(answer));
     }
-    let trial = by_id(&mut *conn, trial_id).await?;
+    let trial = by_id(conn, trial_id)?;
     if trial.study_id != study_id {
         return Err(StoreError::NotFound {
             code: "trial_not_found",
@@ -114,17 +113,16 @@ async fn observe_trial(
                 ),
             });
         }
-        let existing = sqlx::query(
-            "SELECT id, seq, y, y_var FROM observations WHERE trial_id = ? AND tau = ?",
-        )
-        .bind(trial_id)
-        .bind(tau as i64)
-        .fetch_optional(&mut *conn)
-        .await?;
+        let existing: Option<(i64, i64, f64, Option<f64>)> = conn
+            .prepare_cached(
+                "SELECT id, seq, y, y_var FROM observations WHERE trial_id = ? AND tau = ?",
+            )?
+            .query_row(params![trial_id, tau as i64], |row| {
+                Ok((row.get(0)?, row.get(1)?, row.get(2)?, row.get(3)?))
+            })
+            .optional()?;
         match existing {
-            Some(row) => {
-                let y: f64 = row.try_get("y")?;
-                let y_var: Option<f64> = row.try_get("y_var")?;
+            Some((id, seq, y, y_var)) => {
                 if y != r.y || y_var != r.y_var {
                     return Err(StoreError::Conflict {
                         code: "conflicting_result",
@@ -134,8 +132,8 @@ async fn observe_trial(
                         ),
                     });
                 }
-                ids.push(row.try_get("id")?);
-                first_seq = first_seq.max(row.try_get("seq")?);
+                ids.push(id);
+                first_seq = first_seq.max(seq);
             }
             None => {
                 let (id, seq) = insert(
@@ -146,8 +144,7 @@ async fn observe_trial(
                     tau,
                     r.y,
                     r.y_var,
-                )
-                .await?;
+                )?;
                 ids.push(id);
                 last_new = Some(seq);
             }
@@ -155,40 +152,37 @@ async fn observe_trial(
     }
     let reached_budget = results.iter().any(|(tau, _)| *tau == trial.tau);
     if reached_budget && trial.status != TrialStatus::Complete {
-        sqlx::query(
+        conn.prepare_cached(
             "UPDATE trials SET state = 'complete', lease_expires_at = NULL, updated_at = ?
              WHERE id = ?",
-        )
-        .bind(now_ms())
-        .bind(trial_id)
-        .execute(&mut *conn)
-        .await?;
+        )?
+        .execute(params![now_ms(), trial_id])?;
     }
     // A pure repeat answers the count of its first post, so the answer is the same.
     let result = ObserveResult {
         observations: ids,
         n: last_new.unwrap_or(first_seq),
     };
-    idempotency::record(conn, idem, &result).await?;
+    idempotency::record(conn, idem, &result)?;
     Ok(Written::Fresh(result))
 }
 
-async fn import(
-    conn: &mut SqliteConnection,
+fn import(
+    conn: &Connection,
     study_id: i64,
     obs: Import,
     idem: Option<Idem<ObserveResult>>,
 ) -> StoreResult<Written<ObserveResult>> {
-    if let Some(answer) = idempotency::replayed(conn, idem.as_ref()).await? {
+    if let Some(answer) = idempotency::replayed(conn, idem.as_ref())? {
         return Ok(Written::Replay(answer));
     }
     // `insert` refuses a deleted study itself.
-    let (id, n) = insert(conn, study_id, None, &obs.theta, obs.tau, obs.y, obs.y_var).await?;
+    let (id, n) = insert(conn, study_id, None, &obs.theta, obs.tau, obs.y, obs.y_var)?;
     let result = ObserveResult {
         observations: vec![id],
         n,
     };
-    idempotency::record(conn, idem, &result).await?;
+    idempotency::record(conn, idem, &result)?;
     Ok(Written::Fresh(result))
 }
 
@@ -201,7 +195,7 @@ impl Store {
         idem: Option<Idem<ObserveResult>>,
     ) -> StoreResult<Written<ObserveResult>> {
         self.writer
-            .run(move |c| Box::pin(observe_trial(c, study_id, trial_id, results, idem)))
+            .run(move |c| observe_trial(c, study_id, trial_id, results, idem))
             .await
     }
 
@@ -212,7 +206,7 @@ impl Store {
         idem: Option<Idem<ObserveResult>>,
     ) -> StoreResult<Written<ObserveResult>> {
         self.writer
-            .run(move |c| Box::pin(import(c, study_id, obs, idem)))
+            .run(move |c| import(c, study_id, obs, idem))
             .await
     }
 

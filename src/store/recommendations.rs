@@ -1,5 +1,6 @@
 //! The recommendation each time the model changed: the path θ* took, for the dashboard.
 
+use rusqlite::params;
 use sqlx::Row;
 
 use super::rows::{now_ms, theta_from, theta_json, RecommendationRow};
@@ -17,21 +18,19 @@ impl Store {
     ) -> StoreResult<()> {
         self.writer
             .run(move |c| {
-                Box::pin(async move {
-                    sqlx::query(
-                        "INSERT INTO recommendations (study_id, n, theta, mean, std, created_at)
-                         SELECT id, ?, ?, ?, ?, ? FROM studies WHERE id = ?",
-                    )
-                    .bind(n as i64)
-                    .bind(theta_json(&theta))
-                    .bind(mean)
-                    .bind(std)
-                    .bind(now_ms())
-                    .bind(study_id)
-                    .execute(&mut *c)
-                    .await?;
-                    Ok(())
-                })
+                c.prepare_cached(
+                    "INSERT INTO recommendations (study_id, n, theta, mean, std, created_at)
+                     SELECT id, ?, ?, ?, ?, ? FROM studies WHERE id = ?",
+                )?
+                .execute(params![
+                    n as i64,
+                    theta_json(&theta),
+                    mean,
+                    std,
+                    now_ms(),
+                    study_id
+                ])?;
+                Ok(())
             })
             .await
     }

@@ -3,10 +3,38 @@
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use serde::{Deserialize, Serialize};
-use sqlx::sqlite::SqliteRow;
-use sqlx::Row;
+use sqlx::sqlite::{Sqlite, SqliteRow};
 
 use super::{StoreError, StoreResult};
+
+/// A value both drivers can read out of a column.
+pub(super) trait Column:
+    rusqlite::types::FromSql + sqlx::Type<Sqlite> + for<'r> sqlx::Decode<'r, Sqlite>
+{
+}
+
+impl<T> Column for T where
+    T: rusqlite::types::FromSql + sqlx::Type<Sqlite> + for<'r> sqlx::Decode<'r, Sqlite>
+{
+}
+
+/// A result row read by column name: the read pool's (sqlx) and the writer's (rusqlite)
+/// alike, so each row type has one decoder.
+pub(super) trait Columns {
+    fn get<T: Column>(&self, name: &str) -> StoreResult<T>;
+}
+
+impl Columns for SqliteRow {
+    fn get<T: Column>(&self, name: &str) -> StoreResult<T> {
+        Ok(sqlx::Row::try_get(self, name)?)
+    }
+}
+
+impl Columns for rusqlite::Row<'_> {
+    fn get<T: Column>(&self, name: &str) -> StoreResult<T> {
+        Ok(rusqlite::Row::get(self, name)?)
+    }
+}
 
 /// Milliseconds since the Unix epoch: every time column holds one.
 pub fn now_ms() -> i64 {
@@ -35,13 +63,13 @@ pub struct StudyRow {
 }
 
 impl StudyRow {
-    pub(super) fn from_row(row: &SqliteRow) -> StoreResult<Self> {
+    pub(super) fn from_row(row: &impl Columns) -> StoreResult<Self> {
         Ok(StudyRow {
-            id: row.try_get("id")?,
-            name: row.try_get("name")?,
-            spec: row.try_get("spec")?,
-            n_observations: row.try_get("n_observations")?,
-            created_at: row.try_get("created_at")?,
+            id: row.get("id")?,
+            name: row.get("name")?,
+            spec: row.get("spec")?,
+            n_observations: row.get("n_observations")?,
+            created_at: row.get("created_at")?,
         })
     }
 }
@@ -114,28 +142,26 @@ pub struct TrialRow {
 }
 
 impl TrialRow {
-    pub(super) fn from_row(row: &SqliteRow, now: i64) -> StoreResult<Self> {
-        let lease_expires_at: Option<i64> = row.try_get("lease_expires_at")?;
-        let state: String = row.try_get("state")?;
-        let tau: i64 = row.try_get("tau")?;
+    pub(super) fn from_row(row: &impl Columns, now: i64) -> StoreResult<Self> {
+        let lease_expires_at: Option<i64> = row.get("lease_expires_at")?;
+        let state: String = row.get("state")?;
+        let tau: i64 = row.get("tau")?;
         Ok(TrialRow {
-            id: row.try_get("id")?,
-            study_id: row.try_get("study_id")?,
-            study: row
-                .try_get::<Option<String>, _>("study")?
-                .unwrap_or_default(),
-            theta: theta_from(row.try_get("theta")?)?,
+            id: row.get("id")?,
+            study_id: row.get("study_id")?,
+            study: row.get::<Option<String>>("study")?.unwrap_or_default(),
+            theta: theta_from(&row.get::<String>("theta")?)?,
             tau: tau as u64,
             status: TrialStatus::stored(&state, lease_expires_at, now)?,
-            phase: row.try_get("phase")?,
-            acquisition: row.try_get("acquisition")?,
-            tag: row.try_get("tag")?,
-            worker: row.try_get("worker")?,
-            lease_seconds: row.try_get("lease_seconds")?,
+            phase: row.get("phase")?,
+            acquisition: row.get("acquisition")?,
+            tag: row.get("tag")?,
+            worker: row.get("worker")?,
+            lease_seconds: row.get("lease_seconds")?,
             lease_expires_at,
-            reason: row.try_get("reason")?,
-            created_at: row.try_get("created_at")?,
-            updated_at: row.try_get("updated_at")?,
+            reason: row.get("reason")?,
+            created_at: row.get("created_at")?,
+            updated_at: row.get("updated_at")?,
         })
     }
 }
@@ -157,18 +183,18 @@ pub struct ObservationRow {
 
 impl ObservationRow {
     /// Expects the observation's columns and a `tag` column (joined from its trial).
-    pub(super) fn from_row(row: &SqliteRow) -> StoreResult<Self> {
-        let tau: i64 = row.try_get("tau")?;
+    pub(super) fn from_row(row: &impl Columns) -> StoreResult<Self> {
+        let tau: i64 = row.get("tau")?;
         Ok(ObservationRow {
-            id: row.try_get("id")?,
-            trial_id: row.try_get("trial_id")?,
-            seq: row.try_get("seq")?,
-            theta: theta_from(row.try_get("theta")?)?,
+            id: row.get("id")?,
+            trial_id: row.get("trial_id")?,
+            seq: row.get("seq")?,
+            theta: theta_from(&row.get::<String>("theta")?)?,
             tau: tau as u64,
-            y: row.try_get("y")?,
-            y_var: row.try_get("y_var")?,
-            tag: row.try_get("tag")?,
-            created_at: row.try_get("created_at")?,
+            y: row.get("y")?,
+            y_var: row.get("y_var")?,
+            tag: row.get("tag")?,
+            created_at: row.get("created_at")?,
         })
     }
 }

@@ -1,10 +1,12 @@
 //! Studies: creation (identical repeats are answered, conflicting ones refused), lookup,
 //! summary counts and deletion with the whole history.
 
-use sqlx::{Row, SqliteConnection};
+use rusqlite::{params, Connection};
+use sqlx::query::Query;
+use sqlx::sqlite::{Sqlite, SqliteArguments};
 
 use super::idempotency::{self, Idem, Written};
-use super::rows::{now_ms, StudyRow, StudyStats, TrialStatus};
+use super::rows::{now_ms, Columns, StudyRow, StudyStats, TrialStatus};
 use super::{Store, StoreError, StoreResult};
 
 /// The study, and whether this request created it (201) or found it identical (200).
@@ -15,31 +17,27 @@ pub struct StudyCreated {
     pub stats: StudyStats,
 }
 
-const COLUMNS: &str = "id, name, spec, n_observations, created_at";
+const BY_NAME: &str =
+    "SELECT id, name, spec, n_observations, created_at FROM studies WHERE name = ?";
 
-async fn by_name<'e, E: sqlx::SqliteExecutor<'e>>(
-    executor: E,
-    name: &str,
-) -> StoreResult<Option<StudyRow>> {
-    let row = sqlx::query(&format!("SELECT {COLUMNS} FROM studies WHERE name = ?"))
-        .bind(name)
-        .fetch_optional(executor)
-        .await?;
-    row.as_ref().map(StudyRow::from_row).transpose()
+fn by_name(conn: &Connection, name: &str) -> StoreResult<Option<StudyRow>> {
+    let mut stmt = conn.prepare_cached(BY_NAME)?;
+    let mut rows = stmt.query([name])?;
+    rows.next()?.map(StudyRow::from_row).transpose()
 }
 
-async fn create(
-    conn: &mut SqliteConnection,
+fn create(
+    conn: &Connection,
     name: String,
     spec: String,
     idem: Option<Idem<StudyCreated>>,
 ) -> StoreResult<Written<StudyCreated>> {
-    if let Some(answer) = idempotency::replayed(conn, idem.as_ref()).await? {
+    if let Some(answer) = idempotency::replayed(conn, idem.as_ref())? {
         return Ok(Written::Replay(answer));
     }
-    let created = match by_name(&mut *conn, &name).await? {
+    let created = match by_name(conn, &name)? {
         Some(study) if study.spec == spec => StudyCreated {
-            stats: stats(conn, study.id).await?,
+            stats: stats(conn, study.id)?,
             study,
             created: false,
         },
@@ -51,16 +49,11 @@ async fn create(
         }
         None => {
             let created_at = now_ms();
-            let id = sqlx::query("INSERT INTO studies (name, spec, created_at) VALUES (?, ?, ?)")
-                .bind(&name)
-                .bind(&spec)
-                .bind(created_at)
-                .execute(&mut *conn)
-                .await?
-                .last_insert_rowid();
+            conn.prepare_cached("INSERT INTO studies (name, spec, created_at) VALUES (?, ?, ?)")?
+                .execute(params![name, spec, created_at])?;
             StudyCreated {
                 study: StudyRow {
-                    id,
+                    id: conn.last_insert_rowid(),
                     name,
                     spec,
                     n_observations: 0,
@@ -71,7 +64,7 @@ async fn create(
             }
         }
     };
-    idempotency::record(conn, idem, &created).await?;
+    idempotency::record(conn, idem, &created)?;
     Ok(Written::Fresh(created))
 }
 
@@ -83,90 +76,110 @@ impl Store {
         spec: String,
         idem: Option<Idem<StudyCreated>>,
     ) -> StoreResult<Written<StudyCreated>> {
-        self.writer
-            .run(move |c| Box::pin(create(c, name, spec, idem)))
-            .await
+        self.writer.run(move |c| create(c, name, spec, idem)).await
     }
 
     pub async fn study(&self, name: &str) -> StoreResult<Option<StudyRow>> {
-        by_name(&self.reads, name).await
+        let row = sqlx::query(BY_NAME)
+            .bind(name)
+            .fetch_optional(&self.reads)
+            .await?;
+        row.as_ref().map(StudyRow::from_row).transpose()
     }
 
     pub async fn studies(&self) -> StoreResult<Vec<StudyRow>> {
-        let rows = sqlx::query(&format!("SELECT {COLUMNS} FROM studies ORDER BY name"))
-            .fetch_all(&self.reads)
-            .await?;
+        let rows = sqlx::query(
+            "SELECT id, name, spec, n_observations, created_at FROM studies ORDER BY name",
+        )
+        .fetch_all(&self.reads)
+        .await?;
         rows.iter().map(StudyRow::from_row).collect()
     }
 
     /// Removes the study and, by cascade, its trials, observations and fits.
     pub async fn delete_study(&self, name: String) -> StoreResult<bool> {
         self.writer
-            .run(move |c| {
-                Box::pin(async move {
-                    let done = sqlx::query("DELETE FROM studies WHERE name = ?")
-                        .bind(&name)
-                        .execute(c)
-                        .await?;
-                    Ok(done.rows_affected() > 0)
-                })
-            })
+            .run(move |c| Ok(c.execute("DELETE FROM studies WHERE name = ?", [name])? > 0))
             .await
     }
 
     pub async fn study_stats(&self, study_id: i64) -> StoreResult<StudyStats> {
         let mut conn = self.reads.acquire().await?;
-        stats(&mut conn, study_id).await
+        let mut counts = async |query: SqliteQuery<'static>| -> StoreResult<Vec<Count>> {
+            let rows = query.fetch_all(&mut *conn).await?;
+            rows.iter().map(count).collect()
+        };
+        let by_status = counts(sqlx::query(BY_STATUS).bind(study_id).bind(now_ms())).await?;
+        let completed = counts(sqlx::query(COMPLETED_BY_TAU).bind(study_id)).await?;
+        let imports = counts(sqlx::query(IMPORTS_BY_TAU).bind(study_id)).await?;
+        StudyStats::from_counts(by_status, completed, imports)
     }
 }
 
-async fn stats(conn: &mut SqliteConnection, study_id: i64) -> StoreResult<StudyStats> {
-    let rows = sqlx::query(
-        "SELECT CASE WHEN state = 'pending' AND lease_expires_at <= ? THEN 'expired'
-                     ELSE state END AS status, COUNT(*) AS n
-         FROM trials WHERE study_id = ? GROUP BY status",
-    )
-    .bind(now_ms())
-    .bind(study_id)
-    .fetch_all(&mut *conn)
-    .await?;
-    let mut trials = Vec::new();
-    for row in rows {
-        let status: String = row.try_get("status")?;
-        let n: i64 = row.try_get("n")?;
-        if let Some(s) = TrialStatus::ALL.into_iter().find(|s| s.as_str() == status) {
-            trials.push((s, n));
+// A study's summary is counted by these queries, each giving (k, n) rows with k as text.
+const BY_STATUS: &str = "SELECT CASE WHEN state = 'pending' AND lease_expires_at <= ?2
+        THEN 'expired' ELSE state END AS k, COUNT(*) AS n
+    FROM trials WHERE study_id = ?1 GROUP BY k";
+const COMPLETED_BY_TAU: &str = "SELECT CAST(tau AS TEXT) AS k, COUNT(*) AS n FROM trials
+    WHERE study_id = ? AND state = 'complete' GROUP BY tau";
+const IMPORTS_BY_TAU: &str = "SELECT CAST(tau AS TEXT) AS k, COUNT(*) AS n FROM observations
+    WHERE study_id = ? AND trial_id IS NULL GROUP BY tau";
+
+type Count = (String, i64);
+
+type SqliteQuery<'q> = Query<'q, Sqlite, SqliteArguments<'q>>;
+
+fn count(row: &impl Columns) -> StoreResult<Count> {
+    Ok((row.get("k")?, row.get("n")?))
+}
+
+/// The summary, counted inside the writing transaction.
+fn stats(conn: &Connection, study_id: i64) -> StoreResult<StudyStats> {
+    let counts = |sql: &str, params: &[&dyn rusqlite::ToSql]| -> StoreResult<Vec<Count>> {
+        let mut stmt = conn.prepare_cached(sql)?;
+        let mut rows = stmt.query(params)?;
+        let mut counts = Vec::new();
+        while let Some(row) = rows.next()? {
+            counts.push(count(row)?);
         }
-    }
-    Ok(StudyStats {
-        trials,
-        completed_by_tau: by_tau(
-            conn,
-            study_id,
-            "SELECT tau, COUNT(*) AS n FROM trials
-             WHERE study_id = ? AND state = 'complete' GROUP BY tau",
-        )
-        .await?,
-        imports_by_tau: by_tau(
-            conn,
-            study_id,
-            "SELECT tau, COUNT(*) AS n FROM observations
-             WHERE study_id = ? AND trial_id IS NULL GROUP BY tau",
-        )
-        .await?,
-    })
+        Ok(counts)
+    };
+    StudyStats::from_counts(
+        counts(BY_STATUS, params![study_id, now_ms()])?,
+        counts(COMPLETED_BY_TAU, params![study_id])?,
+        counts(IMPORTS_BY_TAU, params![study_id])?,
+    )
 }
 
-async fn by_tau(
-    conn: &mut SqliteConnection,
-    study_id: i64,
-    sql: &'static str,
-) -> StoreResult<Vec<(u64, i64)>> {
-    let rows = sqlx::query(sql).bind(study_id).fetch_all(conn).await?;
-    rows.iter()
-        .map(|row| {
-            let tau: i64 = row.try_get("tau")?;
-            Ok((tau as u64, row.try_get::<i64, _>("n")?))
+impl StudyStats {
+    fn from_counts(
+        by_status: Vec<Count>,
+        completed: Vec<Count>,
+        imports: Vec<Count>,
+    ) -> StoreResult<StudyStats> {
+        let by_tau = |counts: Vec<Count>| -> StoreResult<Vec<(u64, i64)>> {
+            counts
+                .into_iter()
+                .map(|(tau, n)| {
+                    let tau = tau
+                        .parse()
+                        .map_err(|_| StoreError::Unavailable(format!("corrupt tau {tau:?}")))?;
+                    Ok((tau, n))
+                })
+                .collect()
+        };
+        Ok(StudyStats {
+            trials: by_status
+                .into_iter()
+                .filter_map(|(status, n)| {
+                    let status = TrialStatus::ALL
+                        .into_iter()
+                        .find(|s| s.as_str() == status)?;
+                    Some((status, n))
+                })
+                .collect(),
+            completed_by_tau: by_tau(completed)?,
+            imports_by_tau: by_tau(imports)?,
         })
-        .collect()
+    }
 }

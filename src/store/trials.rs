@@ -1,7 +1,7 @@
 //! Trials: handing them out with a lease, enqueueing the user's own, and the lease's end
 //! (heartbeat, abandon, fail; expiry is a pending trial whose lease has passed).
 
-use sqlx::SqliteConnection;
+use rusqlite::{params, Connection, OptionalExtension};
 
 use super::idempotency::{self, Idem, Written};
 use super::rows::{now_ms, theta_json, TrialRow, TrialStatus};
@@ -40,65 +40,60 @@ const COLUMNS: &str = "id, study_id, theta, tau, state, phase, acquisition, tag,
     lease_seconds, lease_expires_at, reason, created_at, updated_at,
     (SELECT name FROM studies WHERE studies.id = trials.study_id) AS study";
 
-pub(super) async fn ensure_study(conn: &mut SqliteConnection, study_id: i64) -> StoreResult<()> {
-    let found: Option<i64> = sqlx::query_scalar("SELECT id FROM studies WHERE id = ?")
-        .bind(study_id)
-        .fetch_optional(conn)
-        .await?;
+fn ensure_study(conn: &Connection, study_id: i64) -> StoreResult<()> {
+    let found: Option<i64> = conn
+        .prepare_cached("SELECT id FROM studies WHERE id = ?")?
+        .query_row([study_id], |row| row.get(0))
+        .optional()?;
     found.map(|_| ()).ok_or_else(|| StoreError::NotFound {
         code: "study_not_found",
         message: "the study was deleted".into(),
     })
 }
 
-pub(super) async fn by_id<'e, E: sqlx::SqliteExecutor<'e>>(
-    executor: E,
-    id: i64,
-) -> StoreResult<TrialRow> {
-    let row = sqlx::query(&format!("SELECT {COLUMNS} FROM trials WHERE id = ?"))
-        .bind(id)
-        .fetch_optional(executor)
-        .await?;
-    match row {
-        Some(row) => TrialRow::from_row(&row, now_ms()),
-        None => Err(StoreError::NotFound {
-            code: "trial_not_found",
-            message: format!("no trial {id}"),
-        }),
+fn no_trial(id: i64) -> StoreError {
+    StoreError::NotFound {
+        code: "trial_not_found",
+        message: format!("no trial {id}"),
     }
 }
 
-async fn hand_out(
-    conn: &mut SqliteConnection,
+/// The trial, read inside the writing transaction.
+pub(super) fn by_id(conn: &Connection, id: i64) -> StoreResult<TrialRow> {
+    let mut stmt = conn.prepare_cached(&format!("SELECT {COLUMNS} FROM trials WHERE id = ?"))?;
+    let mut rows = stmt.query([id])?;
+    match rows.next()? {
+        Some(row) => TrialRow::from_row(row, now_ms()),
+        None => Err(no_trial(id)),
+    }
+}
+
+fn hand_out(
+    conn: &Connection,
     study_id: i64,
     worker: Option<String>,
     lease_seconds: i64,
     items: Vec<Handout>,
     idem: Option<Idem<Vec<TrialRow>>>,
 ) -> StoreResult<Written<Vec<TrialRow>>> {
-    if let Some(answer) = idempotency::replayed(conn, idem.as_ref()).await? {
+    if let Some(answer) = idempotency::replayed(conn, idem.as_ref())? {
         return Ok(Written::Replay(answer));
     }
-    ensure_study(conn, study_id).await?;
+    ensure_study(conn, study_id)?;
     let now = now_ms();
     let expires = now + lease_seconds * 1000;
-    let mut ids = Vec::with_capacity(items.len());
+    let mut trials = Vec::with_capacity(items.len());
     for item in items {
         let id = match item {
             Handout::Held(id) => id,
             Handout::Queued(id) => {
-                let done = sqlx::query(
-                    "UPDATE trials SET state = 'pending', worker = ?, lease_seconds = ?,
-                     lease_expires_at = ?, updated_at = ? WHERE id = ? AND state = 'queued'",
-                )
-                .bind(&worker)
-                .bind(lease_seconds)
-                .bind(expires)
-                .bind(now)
-                .bind(id)
-                .execute(&mut *conn)
-                .await?;
-                if done.rows_affected() != 1 {
+                let leased = conn
+                    .prepare_cached(
+                        "UPDATE trials SET state = 'pending', worker = ?, lease_seconds = ?,
+                         lease_expires_at = ?, updated_at = ? WHERE id = ? AND state = 'queued'",
+                    )?
+                    .execute(params![worker, lease_seconds, expires, now, id])?;
+                if leased != 1 {
                     return Err(StoreError::Conflict {
                         code: "trial_taken",
                         message: format!("trial {id} was handed out meanwhile; retry"),
@@ -106,64 +101,61 @@ async fn hand_out(
                 }
                 id
             }
-            Handout::New(t) => sqlx::query(
-                "INSERT INTO trials (study_id, theta, tau, state, phase, acquisition, tag, worker,
-                 lease_seconds, lease_expires_at, created_at, updated_at)
-                 VALUES (?, ?, ?, 'pending', ?, ?, ?, ?, ?, ?, ?, ?)",
-            )
-            .bind(study_id)
-            .bind(theta_json(&t.theta))
-            .bind(t.tau as i64)
-            .bind(t.phase)
-            .bind(t.acquisition)
-            .bind(&t.tag)
-            .bind(&worker)
-            .bind(lease_seconds)
-            .bind(expires)
-            .bind(now)
-            .bind(now)
-            .execute(&mut *conn)
-            .await?
-            .last_insert_rowid(),
+            Handout::New(t) => {
+                conn.prepare_cached(
+                    "INSERT INTO trials (study_id, theta, tau, state, phase, acquisition, tag,
+                     worker, lease_seconds, lease_expires_at, created_at, updated_at)
+                     VALUES (?, ?, ?, 'pending', ?, ?, ?, ?, ?, ?, ?, ?)",
+                )?
+                .execute(params![
+                    study_id,
+                    theta_json(&t.theta),
+                    t.tau as i64,
+                    t.phase,
+                    t.acquisition,
+                    t.tag,
+                    worker,
+                    lease_seconds,
+                    expires,
+                    now,
+                    now
+                ])?;
+                conn.last_insert_rowid()
+            }
         };
-        ids.push(id);
+        trials.push(by_id(conn, id)?);
     }
-    let mut trials = Vec::with_capacity(ids.len());
-    for id in ids {
-        trials.push(by_id(&mut *conn, id).await?);
-    }
-    idempotency::record(conn, idem, &trials).await?;
+    idempotency::record(conn, idem, &trials)?;
     Ok(Written::Fresh(trials))
 }
 
-async fn enqueue(
-    conn: &mut SqliteConnection,
+fn enqueue(
+    conn: &Connection,
     study_id: i64,
     theta: Vec<f64>,
     tau: u64,
     lease_seconds: i64,
     idem: Option<Idem<TrialRow>>,
 ) -> StoreResult<Written<TrialRow>> {
-    if let Some(answer) = idempotency::replayed(conn, idem.as_ref()).await? {
+    if let Some(answer) = idempotency::replayed(conn, idem.as_ref())? {
         return Ok(Written::Replay(answer));
     }
-    ensure_study(conn, study_id).await?;
+    ensure_study(conn, study_id)?;
     let now = now_ms();
-    let id = sqlx::query(
+    conn.prepare_cached(
         "INSERT INTO trials (study_id, theta, tau, state, phase, lease_seconds, created_at,
          updated_at) VALUES (?, ?, ?, 'queued', 'user', ?, ?, ?)",
-    )
-    .bind(study_id)
-    .bind(theta_json(&theta))
-    .bind(tau as i64)
-    .bind(lease_seconds)
-    .bind(now)
-    .bind(now)
-    .execute(&mut *conn)
-    .await?
-    .last_insert_rowid();
-    let trial = by_id(&mut *conn, id).await?;
-    idempotency::record(conn, idem, &trial).await?;
+    )?
+    .execute(params![
+        study_id,
+        theta_json(&theta),
+        tau as i64,
+        lease_seconds,
+        now,
+        now
+    ])?;
+    let trial = by_id(conn, conn.last_insert_rowid())?;
+    idempotency::record(conn, idem, &trial)?;
     Ok(Written::Fresh(trial))
 }
 
@@ -175,12 +167,8 @@ pub enum LeaseChange {
     Fail(Option<String>),
 }
 
-async fn change_lease(
-    conn: &mut SqliteConnection,
-    id: i64,
-    change: LeaseChange,
-) -> StoreResult<TrialRow> {
-    let trial = by_id(&mut *conn, id).await?;
+fn change_lease(conn: &Connection, id: i64, change: LeaseChange) -> StoreResult<TrialRow> {
+    let trial = by_id(conn, id)?;
     let live = match change {
         LeaseChange::Heartbeat => trial.status == TrialStatus::Pending,
         _ => matches!(trial.status, TrialStatus::Pending | TrialStatus::Queued),
@@ -195,23 +183,23 @@ async fn change_lease(
         });
     }
     let now = now_ms();
-    let query = match &change {
-        LeaseChange::Heartbeat => {
-            sqlx::query("UPDATE trials SET lease_expires_at = ?, updated_at = ? WHERE id = ?")
-                .bind(now + trial.lease_seconds * 1000)
-        }
-        LeaseChange::Abandon => sqlx::query(
-            "UPDATE trials SET state = 'abandoned', lease_expires_at = ?, updated_at = ?
-             WHERE id = ?",
-        )
-        .bind(None::<i64>),
-        LeaseChange::Fail(reason) => sqlx::query(
-            "UPDATE trials SET state = 'failed', reason = ?, updated_at = ? WHERE id = ?",
-        )
-        .bind(reason.clone()),
+    match change {
+        LeaseChange::Heartbeat => conn
+            .prepare_cached("UPDATE trials SET lease_expires_at = ?, updated_at = ? WHERE id = ?")?
+            .execute(params![now + trial.lease_seconds * 1000, now, id])?,
+        LeaseChange::Abandon => conn
+            .prepare_cached(
+                "UPDATE trials SET state = 'abandoned', lease_expires_at = NULL, updated_at = ?
+                 WHERE id = ?",
+            )?
+            .execute(params![now, id])?,
+        LeaseChange::Fail(reason) => conn
+            .prepare_cached(
+                "UPDATE trials SET state = 'failed', reason = ?, updated_at = ? WHERE id = ?",
+            )?
+            .execute(params![reason, now, id])?,
     };
-    query.bind(now).bind(id).execute(&mut *conn).await?;
-    by_id(conn, id).await
+    by_id(conn, id)
 }
 
 impl Store {
@@ -225,7 +213,7 @@ impl Store {
         idem: Option<Idem<Vec<TrialRow>>>,
     ) -> StoreResult<Written<Vec<TrialRow>>> {
         self.writer
-            .run(move |c| Box::pin(hand_out(c, study_id, worker, lease_seconds, items, idem)))
+            .run(move |c| hand_out(c, study_id, worker, lease_seconds, items, idem))
             .await
     }
 
@@ -239,18 +227,23 @@ impl Store {
         idem: Option<Idem<TrialRow>>,
     ) -> StoreResult<Written<TrialRow>> {
         self.writer
-            .run(move |c| Box::pin(enqueue(c, study_id, theta, tau, lease_seconds, idem)))
+            .run(move |c| enqueue(c, study_id, theta, tau, lease_seconds, idem))
             .await
     }
 
     pub async fn change_lease(&self, id: i64, change: LeaseChange) -> StoreResult<TrialRow> {
-        self.writer
-            .run(move |c| Box::pin(change_lease(c, id, change)))
-            .await
+        self.writer.run(move |c| change_lease(c, id, change)).await
     }
 
     pub async fn trial(&self, id: i64) -> StoreResult<TrialRow> {
-        by_id(&self.reads, id).await
+        let row = sqlx::query(&format!("SELECT {COLUMNS} FROM trials WHERE id = ?"))
+            .bind(id)
+            .fetch_optional(&self.reads)
+            .await?;
+        match row {
+            Some(row) => TrialRow::from_row(&row, now_ms()),
+            None => Err(no_trial(id)),
+        }
     }
 
     /// Every trial of the study in issue order (what the engine is told).

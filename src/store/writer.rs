@@ -1,32 +1,29 @@
-//! Group commit: one task owns the only writing connection. It takes every job queued while
+//! Group commit: one thread owns the only writing connection. It takes every job queued while
 //! the previous transaction was committing, runs each inside its own savepoint (so a refused
 //! job leaves no trace and does not disturb its neighbours), commits once, and only then
 //! answers the callers. Durable throughput grows with concurrency instead of collapsing into
 //! "database is locked".
+//!
+//! The writer speaks to SQLite through rusqlite, synchronously on its own thread, where the
+//! read pool uses sqlx. sqlx runs each connection on a worker thread of its own, and every
+//! statement is a round trip to it: under load here one such hand-off took 88 µs (median)
+//! while the statement itself takes a microsecond or two, so a batch of 15 imports took 6 ms
+//! before its commit. On its own thread a whole batch runs without a single hand-off.
 
-use std::future::Future;
-use std::panic::AssertUnwindSafe;
-use std::pin::Pin;
+use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::Arc;
 
-use futures_util::FutureExt;
-use sqlx::{Connection, SqliteConnection};
+use rusqlite::Connection;
 use tokio::sync::{mpsc, oneshot, Mutex};
-use tokio::task::JoinHandle;
 
 use super::{StoreError, StoreResult};
-
-/// A future that borrows the writer's connection.
-pub type OpFuture<'c, T> = Pin<Box<dyn Future<Output = StoreResult<T>> + Send + 'c>>;
 
 /// What to tell a caller once the batch's fate is known: `None` when it committed.
 type Reply = Box<dyn FnOnce(Option<StoreError>) + Send>;
 
 trait Job: Send {
-    fn run<'c>(
-        self: Box<Self>,
-        conn: &'c mut SqliteConnection,
-    ) -> Pin<Box<dyn Future<Output = (Option<StoreError>, Reply)> + Send + 'c>>;
+    /// Runs the job; its own refusal, and how to answer its caller after the commit.
+    fn run(self: Box<Self>, conn: &Connection) -> (Option<StoreError>, Reply);
     fn fail(self: Box<Self>, error: StoreError);
     /// The writer ends after the batch holding this job.
     fn is_stop(&self) -> bool {
@@ -37,11 +34,8 @@ trait Job: Send {
 struct Stop;
 
 impl Job for Stop {
-    fn run<'c>(
-        self: Box<Self>,
-        _conn: &'c mut SqliteConnection,
-    ) -> Pin<Box<dyn Future<Output = (Option<StoreError>, Reply)> + Send + 'c>> {
-        Box::pin(async { (None, Box::new(|_| {}) as Reply) })
+    fn run(self: Box<Self>, _conn: &Connection) -> (Option<StoreError>, Reply) {
+        (None, Box::new(|_| {}))
     }
     fn fail(self: Box<Self>, _error: StoreError) {}
     fn is_stop(&self) -> bool {
@@ -57,24 +51,19 @@ struct TypedJob<T, F> {
 impl<T, F> Job for TypedJob<T, F>
 where
     T: Send + 'static,
-    F: for<'c> FnOnce(&'c mut SqliteConnection) -> OpFuture<'c, T> + Send + 'static,
+    F: FnOnce(&Connection) -> StoreResult<T> + Send + 'static,
 {
-    fn run<'c>(
-        self: Box<Self>,
-        conn: &'c mut SqliteConnection,
-    ) -> Pin<Box<dyn Future<Output = (Option<StoreError>, Reply)> + Send + 'c>> {
+    fn run(self: Box<Self>, conn: &Connection) -> (Option<StoreError>, Reply) {
         let TypedJob { op, tx } = *self;
-        Box::pin(async move {
-            let outcome = op(conn).await;
-            let refused = outcome.as_ref().err().cloned();
-            let reply: Reply = Box::new(move |batch_error| {
-                let _ = tx.send(match batch_error {
-                    Some(error) => Err(error),
-                    None => outcome,
-                });
+        let outcome = op(conn);
+        let refused = outcome.as_ref().err().cloned();
+        let reply: Reply = Box::new(move |batch_error| {
+            let _ = tx.send(match batch_error {
+                Some(error) => Err(error),
+                None => outcome,
             });
-            (refused, reply)
-        })
+        });
+        (refused, reply)
     }
 
     fn fail(self: Box<Self>, error: StoreError) {
@@ -88,70 +77,87 @@ const MAX_BATCH: usize = 512;
 #[derive(Clone)]
 pub struct Writer {
     jobs: mpsc::Sender<Box<dyn Job>>,
-    task: Arc<Mutex<Option<JoinHandle<()>>>>,
+    /// Resolves when the writer's thread has closed the connection.
+    closed: Arc<Mutex<Option<oneshot::Receiver<()>>>>,
 }
 
 impl Writer {
-    pub fn start(conn: SqliteConnection) -> Writer {
+    /// Starts the writer's thread, which owns `conn` from now on.
+    pub fn start(conn: Connection) -> StoreResult<Writer> {
         let (jobs, rx) = mpsc::channel(4 * MAX_BATCH);
-        let task = tokio::spawn(run(conn, rx));
-        Writer {
+        let (closed_tx, closed) = oneshot::channel();
+        std::thread::Builder::new()
+            .name("besd-writer".into())
+            .spawn(move || {
+                run(conn, rx);
+                let _ = closed_tx.send(());
+            })
+            .map_err(|e| StoreError::Unavailable(format!("cannot start the writer: {e}")))?;
+        Ok(Writer {
             jobs,
-            task: Arc::new(Mutex::new(Some(task))),
-        }
+            closed: Arc::new(Mutex::new(Some(closed))),
+        })
     }
 
     /// Runs `op` in the next transaction; resolves once that transaction is durable.
     pub async fn run<T, F>(&self, op: F) -> StoreResult<T>
     where
         T: Send + 'static,
-        F: for<'c> FnOnce(&'c mut SqliteConnection) -> OpFuture<'c, T> + Send + 'static,
+        F: FnOnce(&Connection) -> StoreResult<T> + Send + 'static,
     {
         let (tx, rx) = oneshot::channel();
-        let closed = || StoreError::Unavailable("the write was lost: the writer stopped".into());
+        let lost = || StoreError::Unavailable("the write was lost: the writer stopped".into());
         self.jobs
             .send(Box::new(TypedJob { op, tx }))
             .await
-            .map_err(|_| closed())?;
-        rx.await.map_err(|_| closed())?
+            .map_err(|_| lost())?;
+        rx.await.map_err(|_| lost())?
     }
 
     /// Commits the jobs queued so far, then stops; later writes fail as unavailable.
     pub async fn close(&self) {
-        let task = self.task.lock().await.take();
-        if let Some(task) = task {
+        let closed = self.closed.lock().await.take();
+        if let Some(closed) = closed {
             if self.jobs.send(Box::new(Stop)).await.is_ok() {
-                let _ = task.await;
+                let _ = closed.await;
             }
         }
     }
 }
 
-/// Runs `sql`, which may be several statements, in one round trip.
-async fn exec(conn: &mut SqliteConnection, sql: &'static str) -> StoreResult<()> {
-    sqlx::query(sql).execute(conn).await?;
-    Ok(())
-}
-
-async fn run(mut conn: SqliteConnection, mut rx: mpsc::Receiver<Box<dyn Job>>) {
+fn run(conn: Connection, mut rx: mpsc::Receiver<Box<dyn Job>>) {
     let mut batch: Vec<Box<dyn Job>> = Vec::with_capacity(MAX_BATCH);
-    while rx.recv_many(&mut batch, MAX_BATCH).await > 0 {
+    while let Some(job) = rx.blocking_recv() {
+        batch.push(job);
+        while batch.len() < MAX_BATCH {
+            match rx.try_recv() {
+                Ok(job) => batch.push(job),
+                Err(_) => break,
+            }
+        }
         let stop = batch.iter().any(|job| job.is_stop());
         batch.retain(|job| !job.is_stop());
         if !batch.is_empty() {
-            commit_batch(&mut conn, std::mem::take(&mut batch)).await;
+            commit_batch(&conn, std::mem::take(&mut batch));
         }
         if stop {
             break;
         }
     }
-    let _ = conn.close().await;
+    // The last connection to close checkpoints the WAL into the main file.
+    if let Err((_, error)) = conn.close() {
+        tracing::error!(%error, "cannot close the writing connection");
+    }
 }
 
-async fn commit_batch(conn: &mut SqliteConnection, batch: Vec<Box<dyn Job>>) {
+fn exec(conn: &Connection, sql: &str) -> StoreResult<()> {
+    Ok(conn.execute_batch(sql)?)
+}
+
+fn commit_batch(conn: &Connection, batch: Vec<Box<dyn Job>>) {
     let start = std::time::Instant::now();
     let jobs_in_batch = batch.len();
-    if let Err(error) = exec(conn, "BEGIN IMMEDIATE").await {
+    if let Err(error) = exec(conn, "BEGIN IMMEDIATE") {
         tracing::error!(%error, "cannot begin a write transaction");
         for job in batch {
             job.fail(error.clone());
@@ -161,20 +167,14 @@ async fn commit_batch(conn: &mut SqliteConnection, batch: Vec<Box<dyn Job>>) {
     let mut replies = Vec::with_capacity(batch.len());
     let mut broken = None;
     let mut jobs = batch.into_iter();
-    // Every statement is a round trip to the connection's thread, which costs more than the
-    // statement itself: closing one job's savepoint and opening the next is one round trip,
-    // and COMMIT closes the last.
-    let mut open = "SAVEPOINT job";
     for job in jobs.by_ref() {
-        if let Err(error) = exec(conn, open).await {
+        if let Err(error) = exec(conn, "SAVEPOINT job") {
             broken = Some((error, Some(job)));
             break;
         }
-        open = "RELEASE job; SAVEPOINT job";
         // A bug in one job must not take the only writer down with it: its caller loses the
         // answer (503) and the savepoint undoes whatever it had done.
-        let ran = AssertUnwindSafe(job.run(conn)).catch_unwind().await;
-        let refused = match ran {
+        let refused = match catch_unwind(AssertUnwindSafe(|| job.run(conn))) {
             Ok((refused, reply)) => {
                 replies.push(reply);
                 refused
@@ -184,13 +184,15 @@ async fn commit_batch(conn: &mut SqliteConnection, batch: Vec<Box<dyn Job>>) {
                 Some(StoreError::Unavailable("a write job panicked".into()))
             }
         };
-        if let Some(cause) = refused {
-            // SQLite rolls the whole transaction back itself on some errors (a full disk,
-            // I/O): the savepoint is gone then, and the job's own error is the one to report.
-            if let Err(error) = exec(conn, "ROLLBACK TO job").await.map_err(|_| cause) {
-                broken = Some((error, None));
-                break;
-            }
+        // SQLite rolls the whole transaction back itself on some errors (a full disk, I/O):
+        // the savepoint is gone then, and the job's own error is the one to report.
+        let closed = match refused {
+            Some(cause) => exec(conn, "ROLLBACK TO job; RELEASE job").map_err(|_| cause),
+            None => exec(conn, "RELEASE job"),
+        };
+        if let Err(error) = closed {
+            broken = Some((error, None));
+            break;
         }
     }
     let result = match broken {
@@ -203,13 +205,15 @@ async fn commit_batch(conn: &mut SqliteConnection, batch: Vec<Box<dyn Job>>) {
             }
             Err(error)
         }
-        None => exec(conn, "COMMIT").await,
+        None => exec(conn, "COMMIT"),
     };
     let error = match result {
         Ok(()) => None,
         Err(error) => {
             tracing::error!(%error, "write transaction failed; rolled back");
-            let _ = exec(conn, "ROLLBACK").await;
+            if !conn.is_autocommit() {
+                let _ = exec(conn, "ROLLBACK");
+            }
             Some(error)
         }
     };
@@ -225,19 +229,12 @@ async fn commit_batch(conn: &mut SqliteConnection, batch: Vec<Box<dyn Job>>) {
 
 #[cfg(test)]
 mod tests {
-    use sqlx::Connection;
-
     use super::*;
 
     async fn insert(w: &Writer, x: i64) -> StoreResult<()> {
         w.run(move |c| {
-            Box::pin(async move {
-                sqlx::query("INSERT INTO t (x) VALUES (?)")
-                    .bind(x)
-                    .execute(&mut *c)
-                    .await?;
-                Ok(())
-            })
+            c.execute("INSERT INTO t (x) VALUES (?)", [x])?;
+            Ok(())
         })
         .await
     }
@@ -245,22 +242,16 @@ mod tests {
     /// Jobs of one batch succeed or fail alone, and a panicking job leaves the writer alive.
     #[tokio::test]
     async fn jobs_fail_alone_and_panics_do_not_stop_the_writer() {
-        let mut conn = SqliteConnection::connect("sqlite::memory:").await.unwrap();
-        sqlx::query("CREATE TABLE t (x INTEGER UNIQUE)")
-            .execute(&mut conn)
-            .await
+        let conn = Connection::open_in_memory().unwrap();
+        conn.execute_batch("CREATE TABLE t (x INTEGER UNIQUE)")
             .unwrap();
-        let w = Writer::start(conn);
+        let w = Writer::start(conn).unwrap();
         let panicking = w.run(|c| {
-            Box::pin(async move {
-                sqlx::query("INSERT INTO t (x) VALUES (99)")
-                    .execute(&mut *c)
-                    .await?;
-                if c.ping().await.is_ok() {
-                    panic!("a bug in a job");
-                }
-                Ok(())
-            })
+            c.execute("INSERT INTO t (x) VALUES (99)", [])?;
+            if c.is_autocommit() {
+                return Ok(());
+            }
+            panic!("a bug in a job");
         });
         let (a, dup, b, p) = tokio::join!(insert(&w, 1), insert(&w, 1), insert(&w, 2), panicking);
         assert!(a.is_ok() && b.is_ok());
@@ -268,11 +259,9 @@ mod tests {
         assert!(matches!(p, Err(StoreError::Unavailable(_))));
         let rows: Vec<i64> = w
             .run(|c| {
-                Box::pin(async move {
-                    Ok(sqlx::query_scalar("SELECT x FROM t ORDER BY x")
-                        .fetch_all(&mut *c)
-                        .await?)
-                })
+                let mut stmt = c.prepare("SELECT x FROM t ORDER BY x")?;
+                let rows = stmt.query_map([], |row| row.get(0))?;
+                Ok(rows.collect::<Result<_, _>>()?)
             })
             .await
             .unwrap();
