@@ -14,7 +14,6 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
-use std::str::FromStr;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -22,8 +21,6 @@ use std::time::{Duration, Instant};
 use anyhow::{anyhow, bail, ensure, Context};
 use clap::Args;
 use serde_json::{json, Value};
-use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqliteSynchronous};
-use sqlx::{ConnectOptions, Connection};
 
 use super::CliError;
 
@@ -103,7 +100,9 @@ async fn bench(args: &BenchLoadArgs, scratch: &Path) -> anyhow::Result<()> {
     println!("| measurement | clients | requests | per second | p50 ms | p99 ms | max ms |");
     println!("|---|---|---|---|---|---|---|");
 
-    let mut baseline = single_row_baseline(&scratch.join("baseline.db"), seconds).await?;
+    let path = scratch.join("baseline.db");
+    let mut baseline =
+        tokio::task::spawn_blocking(move || single_row_baseline(&path, seconds)).await??;
     println!(
         "{}",
         baseline.row(
@@ -413,40 +412,29 @@ fn spawn_observers(
 }
 
 /// One connection, one INSERT per transaction, WAL with synchronous=FULL: what the service
-/// would manage without group commit.
-async fn single_row_baseline(path: &Path, seconds: Duration) -> anyhow::Result<Latencies> {
-    let mut conn = SqliteConnectOptions::from_str("sqlite:")?
-        .filename(path)
-        .create_if_missing(true)
-        .journal_mode(SqliteJournalMode::Wal)
-        .synchronous(SqliteSynchronous::Full)
-        .disable_statement_logging()
-        .connect()
-        .await?;
-    sqlx::query(
+/// would manage without group commit. It drives SQLite directly (rusqlite, as the server's
+/// writer does), so the figure is SQLite's and the file system's, not a driver's.
+fn single_row_baseline(path: &Path, seconds: Duration) -> anyhow::Result<Latencies> {
+    let mut conn = rusqlite::Connection::open(path)?;
+    conn.pragma_update_and_check(None, "journal_mode", "WAL", |_| Ok(()))?;
+    conn.pragma_update(None, "synchronous", "FULL")?;
+    conn.execute_batch(
         "CREATE TABLE observations (id INTEGER PRIMARY KEY, study_id INTEGER NOT NULL,
          theta TEXT NOT NULL, tau INTEGER NOT NULL, y REAL NOT NULL, created_at INTEGER NOT NULL)",
-    )
-    .execute(&mut conn)
-    .await?;
+    )?;
     let mut latencies = Latencies::default();
     let started = Instant::now();
     let mut i = 0u64;
     while started.elapsed() < seconds {
         i += 1;
         let begun = Instant::now();
-        let mut tx = conn.begin().await?;
-        sqlx::query(
+        let tx = conn.transaction()?;
+        tx.prepare_cached(
             "INSERT INTO observations (study_id, theta, tau, y, created_at) VALUES (1, ?, 10, ?, ?)",
-        )
-        .bind(format!("[{}, 0.5]", i % 1000))
-        .bind(i as f64)
-        .bind(i as i64)
-        .execute(&mut *tx)
-        .await?;
-        tx.commit().await?;
+        )?
+        .execute(rusqlite::params![format!("[{}, 0.5]", i % 1000), i as f64, i as i64])?;
+        tx.commit()?;
         latencies.0.push(begun.elapsed().as_secs_f64());
     }
-    conn.close().await?;
     Ok(latencies)
 }
