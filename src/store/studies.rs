@@ -1,12 +1,13 @@
 //! Studies: creation (identical repeats are answered, conflicting ones refused), lookup,
 //! summary counts and deletion with the whole history.
 
-use rusqlite::{params, Connection};
+use rusqlite::{params, Connection, ToSql};
 use sqlx::query::Query;
 use sqlx::sqlite::{Sqlite, SqliteArguments};
+use sqlx::SqliteConnection;
 
 use super::idempotency::{self, Idem, Written};
-use super::rows::{now_ms, Columns, StudyRow, StudyStats, TrialStatus};
+use super::rows::{now_ms, Column, Columns, StudyRow, StudyStats, TrialStatus};
 use super::{Store, StoreError, StoreResult};
 
 /// The study, and whether this request created it (201) or found it identical (200).
@@ -17,8 +18,14 @@ pub struct StudyCreated {
     pub stats: StudyStats,
 }
 
-const BY_NAME: &str =
-    "SELECT id, name, spec, n_observations, created_at FROM studies WHERE name = ?";
+/// A study's columns, in the order `StudyRow` reads them by name.
+macro_rules! study_columns {
+    () => {
+        "SELECT id, name, spec, n_observations, created_at FROM studies"
+    };
+}
+
+const BY_NAME: &str = concat!(study_columns!(), " WHERE name = ?");
 
 fn by_name(conn: &Connection, name: &str) -> StoreResult<Option<StudyRow>> {
     let mut stmt = conn.prepare_cached(BY_NAME)?;
@@ -88,11 +95,9 @@ impl Store {
     }
 
     pub async fn studies(&self) -> StoreResult<Vec<StudyRow>> {
-        let rows = sqlx::query(
-            "SELECT id, name, spec, n_observations, created_at FROM studies ORDER BY name",
-        )
-        .fetch_all(&self.reads)
-        .await?;
+        let rows = sqlx::query(concat!(study_columns!(), " ORDER BY name"))
+            .fetch_all(&self.reads)
+            .await?;
         rows.iter().map(StudyRow::from_row).collect()
     }
 
@@ -105,70 +110,73 @@ impl Store {
 
     pub async fn study_stats(&self, study_id: i64) -> StoreResult<StudyStats> {
         let mut conn = self.reads.acquire().await?;
-        let mut counts = async |query: SqliteQuery<'static>| -> StoreResult<Vec<Count>> {
-            let rows = query.fetch_all(&mut *conn).await?;
-            rows.iter().map(count).collect()
-        };
-        let by_status = counts(sqlx::query(BY_STATUS).bind(study_id).bind(now_ms())).await?;
-        let completed = counts(sqlx::query(COMPLETED_BY_TAU).bind(study_id)).await?;
-        let imports = counts(sqlx::query(IMPORTS_BY_TAU).bind(study_id)).await?;
-        StudyStats::from_counts(by_status, completed, imports)
+        let by_status = pool_counts(
+            &mut conn,
+            sqlx::query(BY_STATUS).bind(study_id).bind(now_ms()),
+        )
+        .await?;
+        let completed =
+            pool_counts(&mut conn, sqlx::query(COMPLETED_BY_TAU).bind(study_id)).await?;
+        let imports = pool_counts(&mut conn, sqlx::query(IMPORTS_BY_TAU).bind(study_id)).await?;
+        Ok(StudyStats::from_counts(by_status, completed, imports))
     }
 }
 
-// A study's summary is counted by these queries, each giving (k, n) rows with k as text.
+// A study's summary is counted by these queries, each giving (k, n) rows.
 const BY_STATUS: &str = "SELECT CASE WHEN state = 'pending' AND lease_expires_at <= ?2
         THEN 'expired' ELSE state END AS k, COUNT(*) AS n
     FROM trials WHERE study_id = ?1 GROUP BY k";
-const COMPLETED_BY_TAU: &str = "SELECT CAST(tau AS TEXT) AS k, COUNT(*) AS n FROM trials
+const COMPLETED_BY_TAU: &str = "SELECT tau AS k, COUNT(*) AS n FROM trials
     WHERE study_id = ? AND state = 'complete' GROUP BY tau";
-const IMPORTS_BY_TAU: &str = "SELECT CAST(tau AS TEXT) AS k, COUNT(*) AS n FROM observations
+const IMPORTS_BY_TAU: &str = "SELECT tau AS k, COUNT(*) AS n FROM observations
     WHERE study_id = ? AND trial_id IS NULL GROUP BY tau";
 
-type Count = (String, i64);
-
-type SqliteQuery<'q> = Query<'q, Sqlite, SqliteArguments<'q>>;
-
-fn count(row: &impl Columns) -> StoreResult<Count> {
+fn count<K: Column>(row: &impl Columns) -> StoreResult<(K, i64)> {
     Ok((row.get("k")?, row.get("n")?))
+}
+
+async fn pool_counts<'q, K: Column>(
+    conn: &mut SqliteConnection,
+    query: Query<'q, Sqlite, SqliteArguments<'q>>,
+) -> StoreResult<Vec<(K, i64)>> {
+    let rows = query.fetch_all(conn).await?;
+    rows.iter().map(count).collect()
+}
+
+fn writer_counts<K: Column>(
+    conn: &Connection,
+    sql: &str,
+    params: &[&dyn ToSql],
+) -> StoreResult<Vec<(K, i64)>> {
+    let mut stmt = conn.prepare_cached(sql)?;
+    let mut rows = stmt.query(params)?;
+    let mut counts = Vec::new();
+    while let Some(row) = rows.next()? {
+        counts.push(count(row)?);
+    }
+    Ok(counts)
 }
 
 /// The summary, counted inside the writing transaction.
 fn stats(conn: &Connection, study_id: i64) -> StoreResult<StudyStats> {
-    let counts = |sql: &str, params: &[&dyn rusqlite::ToSql]| -> StoreResult<Vec<Count>> {
-        let mut stmt = conn.prepare_cached(sql)?;
-        let mut rows = stmt.query(params)?;
-        let mut counts = Vec::new();
-        while let Some(row) = rows.next()? {
-            counts.push(count(row)?);
-        }
-        Ok(counts)
-    };
-    StudyStats::from_counts(
-        counts(BY_STATUS, params![study_id, now_ms()])?,
-        counts(COMPLETED_BY_TAU, params![study_id])?,
-        counts(IMPORTS_BY_TAU, params![study_id])?,
-    )
+    Ok(StudyStats::from_counts(
+        writer_counts(conn, BY_STATUS, params![study_id, now_ms()])?,
+        writer_counts(conn, COMPLETED_BY_TAU, params![study_id])?,
+        writer_counts(conn, IMPORTS_BY_TAU, params![study_id])?,
+    ))
 }
 
 impl StudyStats {
+    /// Budgets are stored as i64 bit patterns of the u64 (`tau as i64`), so they come back
+    /// with `as u64`.
     fn from_counts(
-        by_status: Vec<Count>,
-        completed: Vec<Count>,
-        imports: Vec<Count>,
-    ) -> StoreResult<StudyStats> {
-        let by_tau = |counts: Vec<Count>| -> StoreResult<Vec<(u64, i64)>> {
-            counts
-                .into_iter()
-                .map(|(tau, n)| {
-                    let tau = tau
-                        .parse()
-                        .map_err(|_| StoreError::Unavailable(format!("corrupt tau {tau:?}")))?;
-                    Ok((tau, n))
-                })
-                .collect()
-        };
-        Ok(StudyStats {
+        by_status: Vec<(String, i64)>,
+        completed: Vec<(i64, i64)>,
+        imports: Vec<(i64, i64)>,
+    ) -> StudyStats {
+        let by_tau =
+            |counts: Vec<(i64, i64)>| counts.into_iter().map(|(tau, n)| (tau as u64, n)).collect();
+        StudyStats {
             trials: by_status
                 .into_iter()
                 .filter_map(|(status, n)| {
@@ -178,8 +186,8 @@ impl StudyStats {
                     Some((status, n))
                 })
                 .collect(),
-            completed_by_tau: by_tau(completed)?,
-            imports_by_tau: by_tau(imports)?,
-        })
+            completed_by_tau: by_tau(completed),
+            imports_by_tau: by_tau(imports),
+        }
     }
 }

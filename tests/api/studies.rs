@@ -131,3 +131,31 @@ async fn invalid_specifications_are_422() {
         "a rejected create stores nothing"
     );
 }
+
+/// Budgets may be any u64; one beyond i64::MAX is stored as its bit pattern and must come
+/// back whole in the summary, from the read pool and from the writer (an identical repeat).
+#[tokio::test]
+async fn a_budget_beyond_i64_max_is_counted() {
+    let app = spawn_app().await;
+    let spec = json!({"budgets": [1, u64::MAX], "costs": [1.0, 2.0]});
+    app.create_study("s", spec.clone()).await;
+    app.observe(json!({"study": "s", "theta": [0.5, 0.5], "tau": u64::MAX, "y": 1.0}))
+        .await;
+    let (status, shown) = app.get("/studies/s").await;
+    assert_eq!(status, StatusCode::OK, "{shown}");
+    let top = json!({"tau": u64::MAX, "unit_cost": 2.0, "completed_trials": 0, "imports": 1, "cost": 2.0});
+    assert_eq!(shown["cost_by_budget"][1], top);
+    assert_eq!(shown["cumulative_cost"], 2.0);
+
+    let mut repeat = json!({
+        "name": "s",
+        "space": [{"name": "x", "low": 0.0, "high": 1.0}, {"name": "y", "low": -2.0, "high": 2.0}],
+        "goal": "minimize", "initial_design": 3,
+    });
+    for (k, v) in spec.as_object().unwrap() {
+        repeat[k] = v.clone();
+    }
+    let (status, again) = app.post("/studies", repeat).await;
+    assert_eq!(status, StatusCode::OK, "{again}");
+    assert_eq!(again["cost_by_budget"][1], top);
+}
