@@ -55,7 +55,12 @@ where
 {
     fn run(self: Box<Self>, conn: &Connection) -> (Option<StoreError>, Reply) {
         let TypedJob { op, tx } = *self;
-        let outcome = op(conn);
+        // A bug in one job must not take the only writer down with it: its caller gets a 503
+        // and the savepoint undoes whatever it had done.
+        let outcome = catch_unwind(AssertUnwindSafe(|| op(conn))).unwrap_or_else(|_| {
+            tracing::error!("a write job panicked; rolled back");
+            Err(StoreError::Unavailable("a write job panicked".into()))
+        });
         let refused = outcome.as_ref().err().cloned();
         let reply: Reply = Box::new(move |batch_error| {
             let _ = tx.send(match batch_error {
@@ -172,22 +177,17 @@ fn commit_batch(conn: &Connection, batch: Vec<Box<dyn Job>>) {
             broken = Some((error, Some(job)));
             break;
         }
-        // A bug in one job must not take the only writer down with it: its caller loses the
-        // answer (503) and the savepoint undoes whatever it had done.
-        let refused = match catch_unwind(AssertUnwindSafe(|| job.run(conn))) {
-            Ok((refused, reply)) => {
-                replies.push(reply);
-                refused
-            }
-            Err(_) => {
-                tracing::error!("a write job panicked; rolled back");
-                Some(StoreError::Unavailable("a write job panicked".into()))
-            }
-        };
-        // SQLite rolls the whole transaction back itself on some errors (a full disk, I/O):
-        // the savepoint is gone then, and the job's own error is the one to report.
+        let (refused, reply) = job.run(conn);
+        replies.push(reply);
+        if conn.is_autocommit() {
+            // SQLite rolled the whole transaction back itself (a full disk, an I/O error):
+            // every job of the batch is lost, and the job's own error says why.
+            let gone = || StoreError::Unavailable("SQLite rolled the transaction back".into());
+            broken = Some((refused.unwrap_or_else(gone), None));
+            break;
+        }
         let closed = match refused {
-            Some(cause) => exec(conn, "ROLLBACK TO job; RELEASE job").map_err(|_| cause),
+            Some(_) => exec(conn, "ROLLBACK TO job; RELEASE job"),
             None => exec(conn, "RELEASE job"),
         };
         if let Err(error) = closed {
@@ -231,49 +231,119 @@ fn commit_batch(conn: &Connection, batch: Vec<Box<dyn Job>>) {
 mod tests {
     use super::*;
 
-    async fn insert(w: &Writer, x: i64) -> StoreResult<()> {
-        w.run(move |c| {
+    type Op = Box<dyn FnOnce(&Connection) -> StoreResult<()> + Send>;
+
+    fn writer() -> Writer {
+        let conn = Connection::open_in_memory().unwrap();
+        conn.execute_batch("CREATE TABLE t (x INTEGER UNIQUE)")
+            .unwrap();
+        Writer::start(conn).unwrap()
+    }
+
+    fn insert(x: i64) -> Op {
+        Box::new(move |c| {
             c.execute("INSERT INTO t (x) VALUES (?)", [x])?;
             Ok(())
         })
+    }
+
+    async fn stored(w: &Writer) -> Vec<i64> {
+        w.run(|c| {
+            let mut stmt = c.prepare("SELECT x FROM t ORDER BY x")?;
+            let rows = stmt.query_map([], |row| row.get(0))?;
+            Ok(rows.collect::<Result<_, _>>()?)
+        })
         .await
+        .unwrap()
+    }
+
+    /// Runs `ops` in one batch: a job holds the writer while they queue up behind it.
+    async fn one_batch(w: &Writer, ops: Vec<Op>) -> Vec<StoreResult<()>> {
+        let (release, gate) = std::sync::mpsc::channel::<()>();
+        let (holding, started) = oneshot::channel();
+        let held = tokio::spawn({
+            let w = w.clone();
+            async move {
+                w.run(move |_| {
+                    let _ = holding.send(());
+                    Ok(gate.recv().is_ok())
+                })
+                .await
+            }
+        });
+        started.await.unwrap();
+        let count = ops.len();
+        let jobs: Vec<_> = ops
+            .into_iter()
+            .map(|op| {
+                let w = w.clone();
+                tokio::spawn(async move { w.run(op).await })
+            })
+            .collect();
+        while w.jobs.max_capacity() - w.jobs.capacity() < count {
+            tokio::task::yield_now().await;
+        }
+        release.send(()).unwrap();
+        assert!(held.await.unwrap().unwrap());
+        let mut outcomes = Vec::new();
+        for job in jobs {
+            outcomes.push(job.await.unwrap());
+        }
+        outcomes
     }
 
     /// Jobs of one batch succeed or fail alone, and a panicking job leaves the writer alive.
     #[tokio::test]
-    async fn jobs_fail_alone_and_panics_do_not_stop_the_writer() {
-        let conn = Connection::open_in_memory().unwrap();
-        conn.execute_batch("CREATE TABLE t (x INTEGER UNIQUE)")
-            .unwrap();
-        let w = Writer::start(conn).unwrap();
-        let panicking = w.run(|c| {
+    async fn jobs_of_one_batch_fail_alone_and_panics_do_not_stop_the_writer() {
+        let w = writer();
+        let refused: Op = Box::new(|c| {
+            c.execute("INSERT INTO t (x) VALUES (50)", [])?;
+            Err(StoreError::Invalid {
+                code: "refused",
+                message: "after a write".into(),
+            })
+        });
+        let panicking: Op = Box::new(|c| {
             c.execute("INSERT INTO t (x) VALUES (99)", [])?;
-            if c.is_autocommit() {
-                return Ok(());
-            }
             panic!("a bug in a job");
         });
-        let (a, dup, b, p) = tokio::join!(insert(&w, 1), insert(&w, 1), insert(&w, 2), panicking);
-        assert!(a.is_ok() && b.is_ok());
-        assert!(dup.is_err(), "the unique index refuses the second 1");
-        assert!(matches!(p, Err(StoreError::Unavailable(_))));
-        let rows: Vec<i64> = w
-            .run(|c| {
-                let mut stmt = c.prepare("SELECT x FROM t ORDER BY x")?;
-                let rows = stmt.query_map([], |row| row.get(0))?;
-                Ok(rows.collect::<Result<_, _>>()?)
-            })
-            .await
-            .unwrap();
+        let outcomes = one_batch(&w, vec![insert(1), refused, panicking, insert(2)]).await;
+        assert!(outcomes[0].is_ok() && outcomes[3].is_ok(), "{outcomes:?}");
+        assert!(matches!(outcomes[1], Err(StoreError::Invalid { .. })));
+        assert!(
+            matches!(&outcomes[2], Err(StoreError::Unavailable(m)) if m.contains("panicked")),
+            "{:?}",
+            outcomes[2]
+        );
         assert_eq!(
-            rows,
+            stored(&w).await,
             vec![1, 2],
-            "the refused and the panicking jobs left nothing"
+            "the refused and the panicking jobs left nothing; their neighbours committed"
         );
         w.close().await;
         assert!(
-            insert(&w, 3).await.is_err(),
+            w.run(insert(3)).await.is_err(),
             "a closed writer takes no more jobs"
         );
+    }
+
+    /// When SQLite itself ends the transaction under a job (as on a full disk), no job of the
+    /// batch is acknowledged and none of their writes lands, not even the later ones'.
+    #[tokio::test]
+    async fn a_transaction_rolled_back_under_a_job_fails_the_whole_batch() {
+        let w = writer();
+        let rolled_back: Op = Box::new(|c| {
+            c.execute_batch("ROLLBACK")?;
+            Ok(())
+        });
+        let outcomes = one_batch(&w, vec![insert(1), rolled_back, insert(2)]).await;
+        assert!(
+            outcomes.iter().all(|o| matches!(o,
+                Err(StoreError::Unavailable(m)) if m.contains("rolled the transaction back"))),
+            "{outcomes:?}"
+        );
+        assert_eq!(stored(&w).await, Vec::<i64>::new());
+        w.run(insert(3)).await.unwrap();
+        assert_eq!(stored(&w).await, vec![3], "the writer goes on");
     }
 }
