@@ -139,6 +139,12 @@ impl Store {
 /// statement cache for every write statement.
 fn writing_connection(path: &Path, busy: Duration) -> StoreResult<rusqlite::Connection> {
     let conn = rusqlite::Connection::open(path)?;
+    configure(&conn, busy)?;
+    Ok(conn)
+}
+
+/// Sets what sqlx's options set on the pool's connections, whatever the build's defaults.
+fn configure(conn: &rusqlite::Connection, busy: Duration) -> StoreResult<()> {
     conn.busy_timeout(busy)?;
     let mode: String =
         conn.pragma_update_and_check(None, "journal_mode", "WAL", |row| row.get(0))?;
@@ -150,7 +156,7 @@ fn writing_connection(path: &Path, busy: Duration) -> StoreResult<rusqlite::Conn
     conn.pragma_update(None, "synchronous", "FULL")?;
     conn.pragma_update(None, "foreign_keys", "ON")?;
     conn.set_prepared_statement_cache_capacity(64);
-    Ok(conn)
+    Ok(())
 }
 
 impl Store {
@@ -187,33 +193,33 @@ mod tests {
 
     /// The writer's connection, opened apart from sqlx's, must be durable (synchronous=FULL:
     /// an acknowledged write survives a power cut, not only a killed process), keep foreign
-    /// keys (deleting a study cascades) and run in WAL (reads go on beside it).
-    #[tokio::test]
-    async fn the_writer_is_durable_and_keeps_foreign_keys() {
+    /// keys (deleting a study removes its history through them) and run in WAL (reads go on
+    /// beside it): even on a file and a connection set otherwise.
+    #[test]
+    fn the_writer_is_durable_and_keeps_foreign_keys() {
         let dir = tempfile::TempDir::new().unwrap();
-        let store = Store::open(&dir.path().join("besd.db")).await.unwrap();
-        let pragmas = store
-            .writer
-            .run(|c| {
-                let get = |name: &str| -> StoreResult<String> {
-                    Ok(c.query_row(&format!("PRAGMA {name}"), [], |row| {
-                        row.get::<_, rusqlite::types::Value>(0)
-                            .map(|v| format!("{v:?}"))
-                    })?)
-                };
-                Ok([
-                    get("synchronous")?,
-                    get("foreign_keys")?,
-                    get("journal_mode")?,
-                ])
-            })
-            .await
-            .unwrap();
+        let conn = rusqlite::Connection::open(dir.path().join("besd.db")).unwrap();
+        conn.execute_batch(
+            "PRAGMA journal_mode = DELETE; PRAGMA synchronous = OFF; PRAGMA foreign_keys = OFF;",
+        )
+        .unwrap();
+        let pragmas = |conn: &rusqlite::Connection| -> (i64, i64, String) {
+            let get = |name: &str| format!("PRAGMA {name}");
+            (
+                conn.query_row(&get("synchronous"), [], |r| r.get(0))
+                    .unwrap(),
+                conn.query_row(&get("foreign_keys"), [], |r| r.get(0))
+                    .unwrap(),
+                conn.query_row(&get("journal_mode"), [], |r| r.get(0))
+                    .unwrap(),
+            )
+        };
+        assert_eq!(pragmas(&conn), (0, 0, "delete".to_string()));
+        configure(&conn, Duration::from_secs(1)).unwrap();
         assert_eq!(
-            pragmas,
-            ["Integer(2)", "Integer(1)", "Text(\"wal\")"],
+            pragmas(&conn),
+            (2, 1, "wal".to_string()),
             "synchronous=FULL is 2"
         );
-        store.close().await;
     }
 }
