@@ -86,9 +86,15 @@ fn benches(c: &mut Criterion) {
     g.bench_function("suggest_n200", |b| {
         b.iter(|| black_box(e200.suggest(1, &no_trials()).unwrap()))
     });
-    e200.recommend().unwrap();
+    // The engine keeps the recommendation per n, so each iteration starts from a copy that
+    // has the model but has not searched for θ* yet: the first request after a change.
+    let fresh = e200.clone();
     g.bench_function("recommend_n200", |b| {
-        b.iter(|| black_box(e200.recommend().unwrap()))
+        b.iter_batched(
+            || fresh.clone(),
+            |mut e| black_box(e.recommended_design().unwrap()),
+            BatchSize::LargeInput,
+        )
     });
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
     let mut data = FitData::default();

@@ -204,6 +204,8 @@ pub struct Engine {
     model: Option<Model>,
     /// The best gain per cost at (n): the value of one more experiment.
     gain: Option<(usize, f64)>,
+    /// The recommended design at (n): every model request after a change asks for it.
+    design: Option<(usize, RecommendedDesign)>,
 }
 
 /// The posterior in force and what it was built from.
@@ -229,6 +231,7 @@ impl Engine {
             settings: Settings::default(),
             model: None,
             gain: None,
+            design: None,
         }
     }
 
@@ -241,6 +244,8 @@ impl Engine {
             starts: settings.starts.max(1),
         };
         self.model = None;
+        self.gain = None;
+        self.design = None;
         self
     }
 
@@ -548,6 +553,20 @@ impl Engine {
     /// costs as much as a suggestion): cheap enough to record every time the model changes.
     pub fn recommended_design(&mut self) -> Result<RecommendedDesign, EngineError> {
         self.ready()?;
+        let n = self.obs.len();
+        if let Some((at, design)) = &self.design {
+            if *at == n {
+                return Ok(design.clone());
+            }
+        }
+        let design = self.design_now()?;
+        self.design = Some((n, design.clone()));
+        Ok(design)
+    }
+
+    /// The recommended design computed afresh. It depends on the history and the settings
+    /// alone (the model and the search's seed are functions of them), hence the cache by n.
+    fn design_now(&mut self) -> Result<RecommendedDesign, EngineError> {
         let tau_max = self.spec.space.tau_max() as f64;
         match self.spec.strategy {
             Strategy::Besd => {
