@@ -84,53 +84,30 @@ pub struct LogEntry {
     pub message: String,
 }
 
-/// chromedriver's log endpoint: the browser console since the last read, from before any
-/// script of the page ran (network failures included).
+/// A POST to one of chromedriver's own session endpoints, which fantoccini has no call for:
+/// `se/log` (the browser console since the last read, from before any script of the page
+/// ran, network failures included) and `goog/cdp/execute` (a Chrome DevTools command).
 #[derive(Debug)]
-struct BrowserLog;
+struct SessionPost {
+    endpoint: &'static str,
+    body: Value,
+}
 
-impl WebDriverCompatibleCommand for BrowserLog {
+impl WebDriverCompatibleCommand for SessionPost {
     fn endpoint(
         &self,
         base_url: &url::Url,
         session_id: Option<&str>,
     ) -> Result<url::Url, url::ParseError> {
         base_url.join(&format!(
-            "session/{}/se/log",
-            session_id.unwrap_or_default()
+            "session/{}/{}",
+            session_id.unwrap_or_default(),
+            self.endpoint
         ))
     }
 
     fn method_and_body(&self, _: &url::Url) -> (http::Method, Option<String>) {
-        (
-            http::Method::POST,
-            Some(json!({"type": "browser"}).to_string()),
-        )
-    }
-}
-
-/// A Chrome DevTools command through chromedriver.
-#[derive(Debug)]
-struct Cdp {
-    cmd: &'static str,
-    params: Value,
-}
-
-impl WebDriverCompatibleCommand for Cdp {
-    fn endpoint(
-        &self,
-        base_url: &url::Url,
-        session_id: Option<&str>,
-    ) -> Result<url::Url, url::ParseError> {
-        base_url.join(&format!(
-            "session/{}/goog/cdp/execute",
-            session_id.unwrap_or_default()
-        ))
-    }
-
-    fn method_and_body(&self, _: &url::Url) -> (http::Method, Option<String>) {
-        let body = json!({"cmd": self.cmd, "params": self.params});
-        (http::Method::POST, Some(body.to_string()))
+        (http::Method::POST, Some(self.body.to_string()))
     }
 }
 
@@ -234,7 +211,10 @@ impl Browser {
     async fn console(&self) -> Vec<LogEntry> {
         let entries = self
             .client
-            .issue_cmd(BrowserLog)
+            .issue_cmd(SessionPost {
+                endpoint: "se/log",
+                body: json!({"type": "browser"}),
+            })
             .await
             .expect("chromedriver answers the log command");
         entries
@@ -284,7 +264,10 @@ impl Browser {
 
     async fn cdp(&self, cmd: &'static str, params: Value) {
         self.client
-            .issue_cmd(Cdp { cmd, params })
+            .issue_cmd(SessionPost {
+                endpoint: "goog/cdp/execute",
+                body: json!({"cmd": cmd, "params": params}),
+            })
             .await
             .unwrap_or_else(|e| panic!("{cmd}: {e}"));
     }
