@@ -1,6 +1,7 @@
 //! The recommendation path in θ space, like the paper's Figure 1: where the recommended
 //! subgoals sat over the iterations, light (oldest) to dark (newest), over the task's map.
 
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
@@ -39,7 +40,6 @@ pub fn path_svg(chart: &PathChart) -> String {
     })
 }
 
-const SUBGOALS: [usize; 2] = [0, 1];
 const PLOT_WIDTH: u32 = 430;
 
 /// The coordinates to draw from each θ, keeping its index (for its shade).
@@ -54,6 +54,26 @@ fn drawable<'p, const N: usize>(
         }
         v.iter().all(|c| c.is_finite()).then_some((i, v))
     })
+}
+
+type Plane<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// One circle per hue for each drawn recommendation (`drawn` from a path of `len`), at
+/// `at(coordinates, hue's index)`, light for the oldest and dark for the newest.
+fn draw_points<const N: usize, const K: usize>(
+    chart: &mut Plane,
+    len: usize,
+    drawn: &[(usize, [f64; N])],
+    hues: [RGBColor; K],
+    at: impl Fn(&[f64; N], usize) -> (f64, f64),
+) -> Result<(), String> {
+    let radius = if drawn.len() > 1000 { 3 } else { 5 };
+    let at = &at;
+    let circles = drawn.iter().flat_map(|(i, v)| {
+        (0..K).map(move |k| Circle::new(at(v, k), radius, ramp(hues[k], age(*i, len)).filled()))
+    });
+    chart.draw_series(circles).map_err(fail)?;
+    Ok(())
 }
 
 /// The shared legend: one light-to-dark ramp per hue drawn, and the counts.
@@ -187,19 +207,11 @@ fn draw_grid(task: Task, path: &[Vec<f64>], root: &Root) -> Result<(), String> {
 
     let hues = [category(0), category(1)];
     let drawn: Vec<(usize, [f64; 4])> = drawable(path, [0, 1, 2, 3]).collect();
-    let radius = if drawn.len() > 1000 { 3 } else { 5 };
-    let circles = drawn.iter().flat_map(|&(i, theta)| {
-        SUBGOALS.map(|s| {
-            let row = theta[2 * s].clamp(-0.5, bottom);
-            let col = theta[2 * s + 1].clamp(-0.5, right);
-            Circle::new(
-                (col, row),
-                radius,
-                ramp(hues[s], age(i, path.len())).filled(),
-            )
-        })
-    });
-    chart.draw_series(circles).map_err(fail)?;
+    draw_points(&mut chart, path.len(), &drawn, hues, |theta, s| {
+        let row = theta[2 * s].clamp(-0.5, bottom);
+        let col = theta[2 * s + 1].clamp(-0.5, right);
+        (col, row)
+    })?;
     if path.is_empty() {
         note(
             root,
@@ -277,18 +289,10 @@ fn draw_hill(path: &[Vec<f64>], root: &Root) -> Result<(), String> {
 
     let hues = [category(0), category(1)];
     let drawn: Vec<(usize, [f64; 2])> = drawable(path, [0, 1]).collect();
-    let radius = if drawn.len() > 1000 { 3 } else { 5 };
-    let circles = drawn.iter().flat_map(|&(i, theta)| {
-        SUBGOALS.map(|s| {
-            let x = theta[s].clamp(LEFT, RIGHT);
-            Circle::new(
-                (x, height(x)),
-                radius,
-                ramp(hues[s], age(i, path.len())).filled(),
-            )
-        })
-    });
-    chart.draw_series(circles).map_err(fail)?;
+    draw_points(&mut chart, path.len(), &drawn, hues, |theta, s| {
+        let x = theta[s].clamp(LEFT, RIGHT);
+        (x, height(x))
+    })?;
     if path.is_empty() {
         note(
             root,
@@ -357,14 +361,7 @@ fn draw_plain(c: &PathChart, root: &Root) -> Result<(), String> {
             .map_err(fail)?;
     }
     let hue = category(0);
-    let radius = if drawn.len() > 1000 { 3 } else { 5 };
-    chart
-        .draw_series(
-            drawn.iter().map(|&(i, v)| {
-                Circle::new(clamp(v), radius, ramp(hue, age(i, c.path.len())).filled())
-            }),
-        )
-        .map_err(fail)?;
+    draw_points(&mut chart, c.path.len(), &drawn, [hue], |v, _| clamp(*v))?;
     let area = chart.plotting_area().get_pixel_range();
     if ax.is_none() || ay.is_none() {
         let dims = c.space.len();
