@@ -7,7 +7,10 @@
 //! Idempotency-Key ([`client`]), the lease is kept alive by heartbeats while the agents train,
 //! and a shutdown signal (Ctrl-C) abandons the live trial so the study hands it out again.
 
+mod child;
 pub mod client;
+pub mod exec;
+mod report;
 
 use std::future::Future;
 use std::time::Duration;
@@ -197,13 +200,13 @@ fn study_info(view: &Value, config: &WorkerConfig) -> Result<StudyInfo, WorkerEr
 
 /// A trial handed out by `/suggest`.
 #[derive(Debug, Clone, PartialEq)]
-struct Handed {
-    id: i64,
-    theta: Vec<f64>,
-    tau: u64,
+pub(crate) struct Handed {
+    pub(crate) id: i64,
+    pub(crate) theta: Vec<f64>,
+    pub(crate) tau: u64,
 }
 
-fn handed(answer: &Value) -> Result<Handed, WorkerError> {
+pub(crate) fn handed(answer: &Value) -> Result<Handed, WorkerError> {
     const WHAT: &str = "POST /suggest";
     let t = &answer["trials"][0];
     Ok(Handed {
@@ -219,7 +222,7 @@ fn handed(answer: &Value) -> Result<Handed, WorkerError> {
 }
 
 /// How often to heartbeat: a third of the lease, between 1 s and 10 min.
-fn heartbeat_every(lease_seconds: u64) -> Duration {
+pub(crate) fn heartbeat_every(lease_seconds: u64) -> Duration {
     Duration::from_secs((lease_seconds / 3).clamp(1, 600))
 }
 
@@ -343,7 +346,7 @@ pub async fn run(
 }
 
 /// Keeps the lease alive until aborted; a trial whose lease is gone (409) needs no more.
-async fn heartbeats(client: Client, trial: i64, every: Duration) {
+pub(crate) async fn heartbeats(client: Client, trial: i64, every: Duration) {
     let path = format!("/trials/{trial}/heartbeat");
     loop {
         tokio::time::sleep(every).await;
@@ -359,7 +362,7 @@ async fn heartbeats(client: Client, trial: i64, every: Duration) {
     }
 }
 
-async fn abandon(client: &Client, trial: i64) {
+pub(crate) async fn abandon(client: &Client, trial: i64) {
     match client.post_empty(&format!("/trials/{trial}/abandon")).await {
         Ok(_) => tracing::info!(trial, "abandoned the live trial"),
         // 409: it was already finished or expired: nothing to give back.

@@ -8,6 +8,7 @@ pub mod bench_load;
 pub mod experiment;
 pub mod healthcheck;
 pub mod openapi;
+pub mod run;
 pub mod serve;
 pub mod simulate;
 pub mod worker;
@@ -50,6 +51,8 @@ pub enum Command {
     Simulate(simulate::Args),
     /// Serve a study with simulated trials: suggest, simulate, observe.
     Worker(worker::Args),
+    /// Serve a study by running a command for each trial: suggest, run, observe.
+    Run(run::Args),
     /// Reproduce the paper's Figure 2 and Table 1.
     Experiment(experiment::Args),
     /// Measure the service under load over loopback: observe throughput, latencies, baseline.
@@ -64,6 +67,7 @@ pub fn main() -> ExitCode {
         Command::Healthcheck(args) => healthcheck::run(args),
         Command::Simulate(args) => simulate::run(args),
         Command::Worker(args) => worker::run(args),
+        Command::Run(args) => run::run(args),
         Command::Experiment(args) => experiment::run(args),
         Command::BenchLoad(args) => bench_load::run(args),
     };

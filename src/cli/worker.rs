@@ -89,7 +89,7 @@ pub fn run(args: Args) -> Result<(), CliError> {
 }
 
 /// Log lines on stderr, `info` unless RUST_LOG says otherwise.
-fn init_tracing() {
+pub(super) fn init_tracing() {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
     let _ = tracing_subscriber::fmt()
