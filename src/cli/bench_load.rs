@@ -238,13 +238,13 @@ async fn bench(args: &BenchLoadArgs, scratch: &Path) -> anyhow::Result<()> {
 }
 
 /// `besd serve` as a child process on a free loopback port.
-struct Server {
+pub(super) struct Server {
     child: Child,
-    base: String,
+    pub(super) base: String,
 }
 
 impl Server {
-    async fn start(scratch: &Path, engine_threads: usize) -> anyhow::Result<Server> {
+    pub(super) async fn start(scratch: &Path, engine_threads: usize) -> anyhow::Result<Server> {
         // A port the system just handed out and nobody else is bound to.
         let port = std::net::TcpListener::bind("127.0.0.1:0")?
             .local_addr()?
@@ -292,7 +292,7 @@ impl Server {
     }
 
     /// SIGTERM, then waits for the graceful shutdown.
-    fn stop(mut self) -> anyhow::Result<()> {
+    pub(super) fn stop(mut self) -> anyhow::Result<()> {
         #[cfg(unix)]
         // SAFETY: kill only reads its integer arguments; the pid is our own child's.
         unsafe {

@@ -4,6 +4,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+pub mod bench_exec;
 pub mod bench_load;
 pub mod experiment;
 pub mod healthcheck;
@@ -57,6 +58,8 @@ pub enum Command {
     Experiment(experiment::Args),
     /// Measure the service under load over loopback: observe throughput, latencies, baseline.
     BenchLoad(bench_load::BenchLoadArgs),
+    /// Measure one server under many `besd run` workers over loopback: lost trials, p99.
+    BenchExec(bench_exec::BenchExecArgs),
 }
 
 pub fn main() -> ExitCode {
@@ -70,6 +73,7 @@ pub fn main() -> ExitCode {
         Command::Run(args) => run::run(args),
         Command::Experiment(args) => experiment::run(args),
         Command::BenchLoad(args) => bench_load::run(args),
+        Command::BenchExec(args) => bench_exec::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

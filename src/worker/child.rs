@@ -336,3 +336,63 @@ impl<R: AsyncRead + Unpin> Lines<R> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn placeholders_are_replaced_once_and_only_when_known() {
+        let values = [("x", "0.5".to_string()), ("tau", "{x}".to_string())];
+        assert_eq!(substitute("--x={x}", &values), "--x=0.5");
+        assert_eq!(substitute("{x}{x}", &values), "0.50.5");
+        // A value is not expanded again.
+        assert_eq!(substitute("{tau}", &values), "{x}");
+        assert_eq!(substitute("{y} {x", &values), "{y} {x");
+        assert_eq!(substitute("{{x}}", &values), "{0.5}");
+        assert_eq!(substitute("é{x}é", &values), "é0.5é");
+    }
+
+    #[test]
+    fn variable_names_are_upper_case_identifiers() {
+        assert_eq!(env_name("lr"), "BESD_PARAM_LR");
+        assert_eq!(env_name("learning-rate"), "BESD_PARAM_LEARNING_RATE");
+        assert_eq!(env_name("x_1.é"), "BESD_PARAM_X_1__");
+        assert!(check_names(&["lr", "momentum"]).is_ok());
+        let err = check_names(&["a-b", "x", "A_B"]).unwrap_err();
+        assert!(err.contains("BESD_PARAM_A_B"), "{err}");
+        assert!(check_names(&["tau"]).unwrap_err().contains("{tau}"));
+    }
+
+    #[test]
+    fn numbers_are_written_without_exponents() {
+        assert_eq!(number(3.0), "3");
+        assert_eq!(number(0.1), "0.1");
+        assert_eq!(number(1e-7), "0.0000001");
+        assert_eq!(number(-2.5), "-2.5");
+    }
+
+    #[tokio::test]
+    async fn lines_are_bounded_and_survive_a_missing_newline() {
+        let mut input = b"a\r\nb\n\n".to_vec();
+        input.extend(std::iter::repeat_n(b'x', MAX_LINE + 10));
+        input.extend(b"\nlast");
+        let mut lines = Lines::new(&input[..]);
+        let mut got = Vec::new();
+        while let Some(line) = lines.next().await.unwrap() {
+            got.push(line);
+        }
+        let text: Vec<(usize, bool)> = got.iter().map(|l| (l.text.len(), l.cut)).collect();
+        assert_eq!(
+            text,
+            [
+                (1, false),
+                (1, false),
+                (0, false),
+                (MAX_LINE, true),
+                (4, false)
+            ]
+        );
+        assert_eq!(got[4].text, "last");
+    }
+}

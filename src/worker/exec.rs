@@ -13,6 +13,7 @@
 //! [`report`]: super::report
 
 use std::future::Future;
+use std::io::Write;
 use std::pin::Pin;
 use std::process::ExitStatus;
 use std::time::{Duration, Instant};
@@ -328,7 +329,8 @@ async fn run_trial<F: Future<Output = ()>>(
             },
             line = stdout.next(), if !eof => match line {
                 Ok(Some(line)) => {
-                    println!("{}", line.text);
+                    // The command's own output passes through; a closed stdout is no reason to stop.
+                    let _ = writeln!(std::io::stdout(), "{}", line.text);
                     if line.cut && line.text.trim_start().starts_with('{') {
                         break Stop::Malformed(format!(
                             "an output line longer than {} KiB starts with {{",

@@ -183,3 +183,133 @@ fn clip(text: &str) -> String {
         format!("{head:?}…")
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run(
+        budgets: &[u64],
+        tau: u64,
+        lines: &[&str],
+    ) -> Result<(Vec<Checkpoint>, Option<Score>), String> {
+        let mut t = Transcript::new(budgets, tau);
+        let mut posted = Vec::new();
+        for line in lines {
+            posted.extend(t.feed(line)?);
+        }
+        Ok((posted, t.finish()?))
+    }
+
+    fn score(y: f64, y_var: Option<f64>) -> Score {
+        Score { y, y_var }
+    }
+
+    #[test]
+    fn a_bare_number_on_the_last_line_is_the_result() {
+        let (posted, result) =
+            run(&[1, 2], 2, &["epoch 1", "17", "loss 0.3", "  -0.25  ", ""]).unwrap();
+        assert!(posted.is_empty());
+        assert_eq!(result, Some(score(-0.25, None)));
+        // A number earlier on is the command's own output.
+        let err = run(&[1, 2], 2, &["17", "done"]).unwrap_err();
+        assert!(err.contains("\"done\""), "{err}");
+    }
+
+    #[test]
+    fn an_object_is_the_result_wherever_it_is() {
+        let (_, result) = run(&[1], 1, &[r#"{"y": 3, "y_var": 0.5}"#, "bye"]).unwrap();
+        assert_eq!(result, Some(score(3.0, Some(0.5))));
+        let err = run(&[1], 1, &[r#"{"y": 3}"#, r#"{"y": 4}"#]).unwrap_err();
+        assert_eq!(err, "output lines 1 and 2 are both a result");
+    }
+
+    #[test]
+    fn checkpoints_are_posted_once_each_and_one_at_tau_is_the_result() {
+        let lines = [
+            r#"{"tau": 1, "y": 0.5}"#,
+            r#"{"tau": 1, "y": 0.5}"#,
+            r#"{"tau": 4, "y": 0.25, "y_var": 0.125}"#,
+        ];
+        let (posted, result) = run(&[1, 2, 4], 4, &lines).unwrap();
+        assert_eq!(
+            posted,
+            [
+                Checkpoint {
+                    tau: 1,
+                    score: score(0.5, None)
+                },
+                Checkpoint {
+                    tau: 4,
+                    score: score(0.25, Some(0.125))
+                }
+            ]
+        );
+        // Already posted at τ: nothing more to post.
+        assert_eq!(result, None);
+        // A final number that repeats it agrees; one that does not is refused.
+        assert_eq!(run(&[1, 2, 4], 4, &[lines[2], "0.25"]).unwrap().1, None);
+        let err = run(&[1, 2, 4], 4, &[lines[2], "0.3"]).unwrap_err();
+        assert!(err.contains("differs from the checkpoint"), "{err}");
+        // Checkpoints below τ alone are no result.
+        assert!(run(&[1, 2, 4], 4, &[lines[0]])
+            .unwrap_err()
+            .starts_with("no result"));
+    }
+
+    #[test]
+    fn checkpoints_must_be_budgets_up_to_the_trials_and_not_change() {
+        let mut t = Transcript::new(&[1, 2, 4], 2);
+        assert_eq!(
+            t.feed(r#"{"tau": 3, "y": 1}"#).unwrap_err(),
+            "output line 1: tau = 3 is not one of the study's budgets [1, 2, 4]"
+        );
+        assert_eq!(
+            t.feed(r#"{"tau": 4, "y": 1}"#).unwrap_err(),
+            "output line 2: tau = 4 is above this trial's budget 2"
+        );
+        t.feed(r#"{"tau": 1, "y": 1}"#).unwrap();
+        assert_eq!(
+            t.feed(r#"{"tau": 1, "y": 2}"#).unwrap_err(),
+            "output line 4: tau = 1 was already reported with y = 1"
+        );
+    }
+
+    #[test]
+    fn malformed_objects_and_numbers_are_refused_with_the_line() {
+        for (line, why) in [
+            (r#"{"y": 1, "y_variance": 2}"#, "unknown field `y_variance`"),
+            (r#"{"y": "1"}"#, "invalid type: string \"1\""),
+            (r#"{"y_var": 1}"#, "missing field `y`"),
+            (r#"{"y": 1, "y": 2}"#, "duplicate field `y`"),
+            (r#"{"tau": 1.5, "y": 2}"#, "invalid type: floating point"),
+            (r#"{"y": 1"#, "EOF while parsing"),
+            (r#"{"y": NaN}"#, "expected value"),
+            (r#"{"y": 2e12}"#, "not a finite number within ±1e12"),
+            (
+                r#"{"y": 1, "y_var": -1}"#,
+                "y_var = -1 is not a finite number ≥ 0",
+            ),
+        ] {
+            let err = Transcript::new(&[1], 1).feed(line).unwrap_err();
+            assert!(err.starts_with("output line 1"), "{err}");
+            assert!(err.contains(why), "{line}: {err}");
+        }
+        for last in ["nan", "inf", "-infinity", "1e13"] {
+            let err = run(&[1], 1, &[last]).unwrap_err();
+            assert!(err.contains("is not a finite number"), "{last}: {err}");
+        }
+        assert_eq!(
+            run(&[1], 1, &["", "  "]).unwrap_err(),
+            "no result: the command printed nothing"
+        );
+    }
+
+    #[test]
+    fn quoted_lines_are_clipped() {
+        let long = "x".repeat(5000);
+        let err = run(&[1], 1, &[&long]).unwrap_err();
+        assert!(err.len() < 400, "{}", err.len());
+        assert!(err.ends_with('…'));
+    }
+}
