@@ -4,10 +4,12 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+pub mod bench_exec;
 pub mod bench_load;
 pub mod experiment;
 pub mod healthcheck;
 pub mod openapi;
+pub mod run;
 pub mod serve;
 pub mod simulate;
 pub mod worker;
@@ -50,10 +52,14 @@ pub enum Command {
     Simulate(simulate::Args),
     /// Serve a study with simulated trials: suggest, simulate, observe.
     Worker(worker::Args),
+    /// Serve a study by running a command for each trial: suggest, run, observe.
+    Run(run::Args),
     /// Reproduce the paper's Figure 2 and Table 1.
     Experiment(experiment::Args),
     /// Measure the service under load over loopback: observe throughput, latencies, baseline.
     BenchLoad(bench_load::BenchLoadArgs),
+    /// Measure one server under many `besd run` workers over loopback: lost trials, p99.
+    BenchExec(bench_exec::BenchExecArgs),
 }
 
 pub fn main() -> ExitCode {
@@ -64,8 +70,10 @@ pub fn main() -> ExitCode {
         Command::Healthcheck(args) => healthcheck::run(args),
         Command::Simulate(args) => simulate::run(args),
         Command::Worker(args) => worker::run(args),
+        Command::Run(args) => run::run(args),
         Command::Experiment(args) => experiment::run(args),
         Command::BenchLoad(args) => bench_load::run(args),
+        Command::BenchExec(args) => bench_exec::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
