@@ -10,8 +10,9 @@ import json
 import os
 import subprocess
 import time
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Callable, Iterator, List, Optional
+from typing import Callable
 
 import pytest
 
@@ -27,7 +28,7 @@ def besd_binary() -> Path:
 
 
 class Server:
-    def __init__(self, directory: Path, token: Optional[str], addr: str) -> None:
+    def __init__(self, directory: Path, token: str | None, addr: str) -> None:
         self.token = token
         self.log = directory / "server.log"
         env = {k: v for k, v in os.environ.items() if not k.startswith("BESD_")}
@@ -35,7 +36,16 @@ class Server:
             env["BESD_TOKEN"] = token
         with open(self.log, "wb") as log:
             self.process = subprocess.Popen(
-                [str(besd_binary()), "serve", "--addr", addr, "--db", str(directory / "besd.db"), "--log-format", "json"],
+                [
+                    str(besd_binary()),
+                    "serve",
+                    "--addr",
+                    addr,
+                    "--db",
+                    str(directory / "besd.db"),
+                    "--log-format",
+                    "json",
+                ],
                 stdout=subprocess.DEVNULL,
                 stderr=log,
                 env=env,
@@ -51,7 +61,9 @@ class Server:
                 if fields.get("message") == "besd is serving":
                     return str(fields["addr"])
             if self.process.poll() is not None:
-                raise RuntimeError(f"besd serve exited with {self.process.returncode}:\n{self.log.read_text()}")
+                raise RuntimeError(
+                    f"besd serve exited with {self.process.returncode}:\n{self.log.read_text()}"
+                )
             time.sleep(0.02)
         raise RuntimeError(f"besd serve did not start within {STARTUP} s:\n{self.log.read_text()}")
 
@@ -69,9 +81,9 @@ class Server:
 def start_server(tmp_path: Path) -> Iterator[Callable[..., Server]]:
     """Starts servers that are stopped when the test ends: ``start_server(token=None,
     addr="127.0.0.1:0")``."""
-    servers: List[Server] = []
+    servers: list[Server] = []
 
-    def start(token: Optional[str] = None, addr: str = "127.0.0.1:0") -> Server:
+    def start(token: str | None = None, addr: str = "127.0.0.1:0") -> Server:
         directory = tmp_path / f"server{len(servers)}"
         directory.mkdir()
         servers.append(Server(directory, token, addr))

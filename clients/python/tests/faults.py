@@ -11,12 +11,12 @@ from __future__ import annotations
 import socket
 import socketserver
 import threading
-from typing import Dict, List, Optional, Tuple
+from typing import Optional
 
-Seen = Tuple[str, str, Optional[str], str]
+Seen = tuple[str, str, Optional[str], str]
 
 
-def _read_request(sock: socket.socket) -> Optional[bytes]:
+def _read_request(sock: socket.socket) -> bytes | None:
     data = b""
     while b"\r\n\r\n" not in data:
         chunk = sock.recv(65536)
@@ -37,7 +37,7 @@ def _read_request(sock: socket.socket) -> Optional[bytes]:
     return head + b"\r\n\r\n" + body
 
 
-def _header(request: bytes, name: str) -> Optional[str]:
+def _header(request: bytes, name: str) -> str | None:
     head = request.split(b"\r\n\r\n", 1)[0].decode("latin-1")
     for line in head.split("\r\n")[1:]:
         key, _, value = line.partition(":")
@@ -47,11 +47,11 @@ def _header(request: bytes, name: str) -> Optional[str]:
 
 
 class FaultyProxy:
-    def __init__(self, upstream: str, faults: Dict[str, List[str]]) -> None:
+    def __init__(self, upstream: str, faults: dict[str, list[str]]) -> None:
         host, port = upstream.rsplit(":", 1)
         self.upstream = (host, int(port))
         self.faults = {prefix: list(actions) for prefix, actions in faults.items()}
-        self.seen: List[Seen] = []
+        self.seen: list[Seen] = []
         self._lock = threading.Lock()
         proxy = self
 
@@ -61,7 +61,7 @@ class FaultyProxy:
 
         self._server = socketserver.ThreadingTCPServer(("127.0.0.1", 0), Handler)
         self._server.daemon_threads = True
-        self.url = "http://127.0.0.1:%d" % self._server.server_address[1]
+        self.url = f"http://127.0.0.1:{self._server.server_address[1]}"
         threading.Thread(target=self._server.serve_forever, daemon=True).start()
 
     def _fault(self, path: str) -> str:
@@ -82,7 +82,9 @@ class FaultyProxy:
         if action == "reset":
             return
         if action == "503":
-            client.sendall(b"HTTP/1.1 503 Service Unavailable\r\nContent-Length: 7\r\nConnection: close\r\n\r\nrestart")
+            client.sendall(
+                b"HTTP/1.1 503 Service Unavailable\r\nContent-Length: 7\r\nConnection: close\r\n\r\nrestart"
+            )
             return
         with socket.create_connection(self.upstream) as upstream:
             upstream.sendall(request)
@@ -95,7 +97,7 @@ class FaultyProxy:
         if action == "pass":
             client.sendall(answer)
 
-    def requests(self, prefix: str) -> List[Seen]:
+    def requests(self, prefix: str) -> list[Seen]:
         with self._lock:
             return [s for s in self.seen if s[1].startswith(prefix)]
 

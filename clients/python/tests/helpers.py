@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import besd
 from besd.transport import RetryPolicy
@@ -20,4 +21,6 @@ def score(params: Mapping[str, float], tau: int) -> float:
 
 
 def small_study(client: besd.Client, name: str = "lab", **options: Any) -> besd.Study:
-    return client.create_study(name, space=SPACE, budgets=BUDGETS, goal="minimize", initial_design=4, **options)
+    return client.create_study(
+        name, space=SPACE, budgets=BUDGETS, goal="minimize", initial_design=4, **options
+    )

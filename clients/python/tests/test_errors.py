@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import socket
-from typing import Callable, List, Tuple
+from typing import Callable
 
 import pytest
 from conftest import Server
@@ -21,18 +21,26 @@ def test_the_token_comes_from_the_argument_or_the_environment(start_server, monk
         besd.Client(server.url, retry=QUICK).create_study("t", space=SPACE, budgets=[1], goal="minimize")
     assert (missing.value.status, missing.value.code) == (401, "unauthorized")
     with pytest.raises(besd.BesdError) as wrong:
-        besd.Client(server.url, token="guess", retry=QUICK).create_study("t", space=SPACE, budgets=[1], goal="minimize")
+        besd.Client(server.url, token="guess", retry=QUICK).create_study(
+            "t", space=SPACE, budgets=[1], goal="minimize"
+        )
     assert wrong.value.status == 401
     assert "guess" not in str(wrong.value)
-    study = besd.Client(server.url, token="s3cret", retry=QUICK).create_study("t", space=SPACE, budgets=[1], goal="minimize")
+    study = besd.Client(server.url, token="s3cret", retry=QUICK).create_study(
+        "t", space=SPACE, budgets=[1], goal="minimize"
+    )
     monkeypatch.setenv("BESD_TOKEN", "s3cret")
     assert besd.Client(server.url, retry=QUICK).study("t").config["created_at"] == study.config["created_at"]
 
 
 def test_invalid_and_missing_things_carry_the_server_code(server: Server) -> None:
     c = besd.Client(server.url, retry=QUICK)
-    cases: List[Tuple[Callable[[], object], int, str]] = [
-        (lambda: c.create_study("bad", space={"x": (1.0, 0.0)}, budgets=[1], goal="minimize"), 422, "invalid_spec"),
+    cases: list[tuple[Callable[[], object], int, str]] = [
+        (
+            lambda: c.create_study("bad", space={"x": (1.0, 0.0)}, budgets=[1], goal="minimize"),
+            422,
+            "invalid_spec",
+        ),
         (lambda: c.study("nope"), 404, "study_not_found"),
         (lambda: small_study(c, name="empty").recommendation(), 409, "model_not_ready"),
     ]
@@ -67,7 +75,9 @@ def test_a_server_that_never_answers_is_unreachable_after_the_retries() -> None:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    client = besd.Client(f"http://127.0.0.1:{port}", retry=RetryPolicy(attempts=3, base_delay=0.01, max_delay=0.02))
+    client = besd.Client(
+        f"http://127.0.0.1:{port}", retry=RetryPolicy(attempts=3, base_delay=0.01, max_delay=0.02)
+    )
     with pytest.raises(besd.BesdError) as gone:
         client.study("any")
     assert (gone.value.status, gone.value.code, gone.value.attempts) == (None, "unreachable", 3)

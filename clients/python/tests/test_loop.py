@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import threading
-from typing import Any, List
+from typing import Any
 
 import pytest
 from conftest import Server
@@ -57,7 +57,9 @@ def test_an_identical_create_opens_the_study_and_another_spec_is_refused(server:
 
 
 def test_params_are_named_in_the_order_of_the_space(server: Server) -> None:
-    study = client(server).create_study("order", space={"b": (0, 1), "a": (10, 20)}, budgets=[5], goal="maximize")
+    study = client(server).create_study(
+        "order", space={"b": (0, 1), "a": (10, 20)}, budgets=[5], goal="maximize"
+    )
     queued = study.enqueue({"a": 12.5, "b": 0.25}, tau=5)
     trial = study.suggest()
     assert (trial.trial, trial.phase) == (queued, "user")
@@ -96,8 +98,8 @@ def test_lab_history_is_imported_without_a_trial(server: Server) -> None:
 
 def test_workers_in_parallel_never_share_or_lose_a_trial(server: Server) -> None:
     study_name = small_study(client(server), name="par").name
-    done: List[int] = []
-    errors: List[BaseException] = []
+    done: list[int] = []
+    errors: list[BaseException] = []
 
     def work(i: int) -> None:
         try:

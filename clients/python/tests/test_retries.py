@@ -6,7 +6,8 @@ from __future__ import annotations
 import socket
 import threading
 import time
-from typing import Callable, Dict, Iterator, List
+from collections.abc import Iterator
+from typing import Callable
 
 import pytest
 from conftest import Server
@@ -17,10 +18,10 @@ import besd
 
 
 @pytest.fixture
-def proxy_for(server: Server) -> Iterator[Callable[[Dict[str, List[str]]], FaultyProxy]]:
-    proxies: List[FaultyProxy] = []
+def proxy_for(server: Server) -> Iterator[Callable[[dict[str, list[str]]], FaultyProxy]]:
+    proxies: list[FaultyProxy] = []
 
-    def make(faults: Dict[str, List[str]]) -> FaultyProxy:
+    def make(faults: dict[str, list[str]]) -> FaultyProxy:
         proxies.append(FaultyProxy(server.addr, faults))
         return proxies[-1]
 
@@ -68,7 +69,7 @@ def test_a_failure_whose_answer_was_lost_is_not_an_error(server: Server, proxy_f
 def test_a_server_that_starts_late_is_waited_for(start_server) -> None:  # type: ignore[no-untyped-def]
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
-        addr = "127.0.0.1:%d" % s.getsockname()[1]
+        addr = f"127.0.0.1:{s.getsockname()[1]}"
     late = threading.Timer(0.5, lambda: start_server(addr=addr))
     late.start()
     started = time.monotonic()

@@ -6,7 +6,7 @@ import os
 import secrets
 import socket
 import urllib.parse
-from typing import Dict, Mapping, Optional, Sequence, Tuple
+from collections.abc import Mapping, Sequence
 
 from .study import Study
 from .transport import RetryPolicy, Transport
@@ -22,16 +22,16 @@ class Client:
 
     def __init__(
         self,
-        url: Optional[str] = None,
+        url: str | None = None,
         *,
-        token: Optional[str] = None,
-        worker: Optional[str] = None,
-        retry: RetryPolicy = RetryPolicy(),
+        token: str | None = None,
+        worker: str | None = None,
+        retry: RetryPolicy | None = None,
         timeout: float = 300.0,
     ) -> None:
         url = url or os.environ.get("BESD_SERVER") or DEFAULT_SERVER
         token = token if token is not None else os.environ.get("BESD_TOKEN") or None
-        self.transport = Transport(url, token, retry, timeout)
+        self.transport = Transport(url, token, retry or RetryPolicy(), timeout)
         self.worker = worker or f"{socket.gethostname()}-{os.getpid()}-{secrets.token_hex(4)}"
 
     def __repr__(self) -> str:
@@ -40,21 +40,21 @@ class Client:
     def create_study(
         self,
         name: str,
-        space: Mapping[str, Tuple[float, float]],
+        space: Mapping[str, tuple[float, float]],
         budgets: Sequence[int],
         goal: str,
         *,
-        costs: Optional[Sequence[float]] = None,
-        strategy: Optional[str] = None,
-        initial_design: Optional[int] = None,
-        seed: Optional[int] = None,
-        lease_seconds: Optional[int] = None,
-        checkpoints: Optional[bool] = None,
+        costs: Sequence[float] | None = None,
+        strategy: str | None = None,
+        initial_design: int | None = None,
+        seed: int | None = None,
+        lease_seconds: int | None = None,
+        checkpoints: bool | None = None,
     ) -> Study:
         """Creates the study, or opens it when one of that name has the same specification
         (so every copy of a script can run this line); another specification under the name
         raises BesdError ``study_exists``. ``space`` maps each parameter to its (low, high)."""
-        body: Dict[str, object] = {
+        body: dict[str, object] = {
             "name": name,
             "space": [{"name": n, "low": float(lo), "high": float(hi)} for n, (lo, hi) in space.items()],
             "budgets": [int(b) for b in budgets],

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Optional
-
 
 class BesdError(Exception):
     """A request that failed for good.
@@ -19,7 +17,7 @@ class BesdError(Exception):
         code: str,
         message: str,
         *,
-        status: Optional[int] = None,
+        status: int | None = None,
         method: str = "",
         path: str = "",
         attempts: int = 1,

@@ -5,10 +5,11 @@ The server sends θ as an array in the order of the study's space; ``params`` na
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
+from typing import Any
 
-Params = Dict[str, float]
+Params = dict[str, float]
 
 
 def params_of(names: Sequence[str], theta: Sequence[float]) -> Params:
@@ -26,7 +27,7 @@ def theta_of(names: Sequence[str], params: Mapping[str, float]) -> list[float]:
     return [float(params[n]) for n in names]
 
 
-def _theta(view: Mapping[str, Any]) -> Tuple[float, ...]:
+def _theta(view: Mapping[str, Any]) -> tuple[float, ...]:
     return tuple(float(v) for v in view["theta"])
 
 
@@ -36,11 +37,11 @@ class Observation:
 
     id: int
     params: Params
-    theta: Tuple[float, ...]
+    theta: tuple[float, ...]
     tau: int
     y: float
-    y_var: Optional[float]
-    trial: Optional[int]
+    y_var: float | None
+    trial: int | None
     created_at: str
 
     @classmethod
@@ -61,7 +62,7 @@ class Observation:
 @dataclass(frozen=True)
 class BestObserved:
     params: Params
-    theta: Tuple[float, ...]
+    theta: tuple[float, ...]
     tau: int
     y: float
 
@@ -73,14 +74,14 @@ class Recommendation:
     cost one more experiment can bring (a stopping signal)."""
 
     params: Params
-    theta: Tuple[float, ...]
+    theta: tuple[float, ...]
     mean: float
-    std: Optional[float]
+    std: float | None
     tau: int
     n: int
     cumulative_cost: float
-    best_gain_per_cost: Optional[float]
-    best_observed: Optional[BestObserved]
+    best_gain_per_cost: float | None
+    best_observed: BestObserved | None
 
     @classmethod
     def from_view(cls, names: Sequence[str], view: Mapping[str, Any]) -> Recommendation:
@@ -112,7 +113,7 @@ class Recommendation:
 class Result:
     tau: int
     y: float
-    y_var: Optional[float]
+    y_var: float | None
 
 
 @dataclass(frozen=True)
@@ -122,14 +123,14 @@ class TrialRecord:
 
     trial: int
     params: Params
-    theta: Tuple[float, ...]
+    theta: tuple[float, ...]
     tau: int
     state: str
     phase: str
-    worker: Optional[str]
-    reason: Optional[str]
-    lease_expires_at: Optional[str]
-    results: Tuple[Result, ...]
+    worker: str | None
+    reason: str | None
+    lease_expires_at: str | None
+    results: tuple[Result, ...]
 
     @classmethod
     def from_view(cls, names: Sequence[str], view: Mapping[str, Any]) -> TrialRecord:

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import urllib.parse
-from typing import Any, Dict, List, Mapping, Optional, Tuple
+from collections.abc import Mapping
+from typing import Any
 
 from .errors import BesdError
 from .records import Observation, Recommendation, TrialRecord, params_of, theta_of
@@ -21,11 +22,13 @@ class Study:
     def __init__(self, transport: Transport, worker: str, view: Mapping[str, Any]) -> None:
         self.transport = transport
         self.worker = worker
-        self.config: Dict[str, Any] = dict(view)
+        self.config: dict[str, Any] = dict(view)
         self.name: str = view["name"]
-        self.space: Dict[str, Tuple[float, float]] = {p["name"]: (float(p["low"]), float(p["high"])) for p in view["space"]}
-        self.names: Tuple[str, ...] = tuple(self.space)
-        self.budgets: Tuple[int, ...] = tuple(int(b) for b in view["budgets"])
+        self.space: dict[str, tuple[float, float]] = {
+            p["name"]: (float(p["low"]), float(p["high"])) for p in view["space"]
+        }
+        self.names: tuple[str, ...] = tuple(self.space)
+        self.budgets: tuple[int, ...] = tuple(int(b) for b in view["budgets"])
         self.goal: str = view["goal"]
         self.lease_seconds: int = int(view["lease_seconds"])
 
@@ -36,10 +39,10 @@ class Study:
     def _path(self) -> str:
         return f"/studies/{urllib.parse.quote(self.name, safe='')}"
 
-    def suggest(self, *, lease_seconds: Optional[int] = None) -> Trial:
+    def suggest(self, *, lease_seconds: int | None = None) -> Trial:
         """The next trial to run, leased to this client's worker (a worker that already holds
         live trials gets those back first)."""
-        body: Dict[str, object] = {"study": self.name, "worker": self.worker}
+        body: dict[str, object] = {"study": self.name, "worker": self.worker}
         if lease_seconds is not None:
             body["lease_seconds"] = lease_seconds
         answer = self.transport.post("/suggest", body, keyed=True)
@@ -62,10 +65,15 @@ class Study:
         body = {"study": self.name, "theta": theta_of(self.names, params), "tau": int(tau)}
         return int(self.transport.post("/trials", body, keyed=True)["trial"])
 
-    def add(self, params: Mapping[str, float], tau: int, y: float, y_var: Optional[float] = None) -> int:
+    def add(self, params: Mapping[str, float], tau: int, y: float, y_var: float | None = None) -> int:
         """Import a result measured outside any trial (lab history from before the study);
         always a new replicate. Returns the observation's id."""
-        body: Dict[str, object] = {"study": self.name, "theta": theta_of(self.names, params), "tau": int(tau), "y": float(y)}
+        body: dict[str, object] = {
+            "study": self.name,
+            "theta": theta_of(self.names, params),
+            "tau": int(tau),
+            "y": float(y),
+        }
         if y_var is not None:
             body["y_var"] = float(y_var)
         (id_,) = self.transport.post("/observe", body, keyed=True)["observations"]
@@ -77,21 +85,23 @@ class Study:
         view = self.transport.get("/recommendation", {"study": self.name})
         return Recommendation.from_view(self.names, view)
 
-    def observations(self) -> List[Observation]:
+    def observations(self) -> list[Observation]:
         """The whole history, in id order."""
-        rows: List[Observation] = []
-        after: Optional[int] = None
+        rows: list[Observation] = []
+        after: int | None = None
         while True:
-            page = self.transport.get(f"{self._path}/observations", {"after": after, "limit": PAGE})["observations"]
+            page = self.transport.get(f"{self._path}/observations", {"after": after, "limit": PAGE})[
+                "observations"
+            ]
             rows.extend(Observation.from_view(self.names, v) for v in page)
             if len(page) < PAGE:
                 return rows
             after = rows[-1].id
 
-    def trials(self, state: Optional[str] = None) -> List[TrialRecord]:
+    def trials(self, state: str | None = None) -> list[TrialRecord]:
         """Every trial (or those in one state), in id order."""
-        rows: List[TrialRecord] = []
-        after: Optional[int] = None
+        rows: list[TrialRecord] = []
+        after: int | None = None
         while True:
             query = {"state": state, "after": after, "limit": PAGE}
             page = self.transport.get(f"{self._path}/trials", query)["trials"]
@@ -106,7 +116,7 @@ class Study:
             raise BesdError("trial_not_found", f"study {self.name} has no trial {trial}", status=404)
         return TrialRecord.from_view(self.names, page[0])
 
-    def refresh(self) -> Dict[str, Any]:
+    def refresh(self) -> dict[str, Any]:
         """The server's current view of the study: trials by state, cost by budget."""
         self.config = dict(self.transport.get(self._path))
         return self.config

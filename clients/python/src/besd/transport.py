@@ -15,8 +15,9 @@ import time
 import urllib.error
 import urllib.parse
 import urllib.request
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping, Optional
+from typing import Any
 
 from .errors import BesdError
 
@@ -49,7 +50,7 @@ class Transport:
     def __init__(
         self,
         url: str,
-        token: Optional[str],
+        token: str | None,
         retry: RetryPolicy,
         timeout: float,
     ) -> None:
@@ -61,12 +62,12 @@ class Transport:
         self.retry = retry
         self.timeout = timeout
 
-    def get(self, path: str, query: Optional[Mapping[str, object]] = None) -> Any:
+    def get(self, path: str, query: Mapping[str, object] | None = None) -> Any:
         if query:
             path = f"{path}?{urllib.parse.urlencode({k: v for k, v in query.items() if v is not None})}"
         return self.send("GET", path)
 
-    def post(self, path: str, body: Optional[Mapping[str, object]] = None, *, keyed: bool = False) -> Any:
+    def post(self, path: str, body: Mapping[str, object] | None = None, *, keyed: bool = False) -> Any:
         """A POST; with ``keyed`` its retries share one Idempotency-Key (the routes that take one:
         /observe, /suggest, /studies, /trials)."""
         return self.send("POST", path, body, idempotency_key() if keyed else None)
@@ -78,8 +79,8 @@ class Transport:
         self,
         method: str,
         path: str,
-        body: Optional[Mapping[str, object]] = None,
-        key: Optional[str] = None,
+        body: Mapping[str, object] | None = None,
+        key: str | None = None,
     ) -> Any:
         data = None if body is None else json.dumps(body, allow_nan=False).encode()
         headers = {"Accept": "application/json"}
@@ -108,7 +109,9 @@ class Transport:
                 if status >= 500 or (status == 409 and code == "idempotency_in_flight"):
                     last = f"{status} {code}: {message}"
                     continue
-                raise BesdError(code, message, status=status, method=method, path=path, attempts=attempt + 1) from None
+                raise BesdError(
+                    code, message, status=status, method=method, path=path, attempts=attempt + 1
+                ) from None
             except (OSError, http.client.HTTPException) as e:
                 # URLError (refused, unresolvable), resets, timeouts, a connection closed mid-answer.
                 last = f"{type(e).__name__}: {e}"
@@ -116,7 +119,9 @@ class Transport:
             try:
                 return json.loads(raw) if raw.strip() else None
             except ValueError as e:
-                raise BesdError("bad_answer", f"the answer is not JSON: {e}", method=method, path=path) from None
+                raise BesdError(
+                    "bad_answer", f"the answer is not JSON: {e}", method=method, path=path
+                ) from None
         raise BesdError(
             "unreachable",
             f"gave up after {self.retry.attempts} attempts: {last}",

@@ -11,7 +11,7 @@ import logging
 import math
 import threading
 from types import TracebackType
-from typing import TYPE_CHECKING, Callable, Optional, Tuple, Type
+from typing import TYPE_CHECKING, Callable
 
 from .errors import BesdError
 from .records import Params
@@ -38,7 +38,7 @@ class Trial:
         self,
         study: Study,
         trial: int,
-        theta: Tuple[float, ...],
+        theta: tuple[float, ...],
         tau: int,
         params: Params,
         phase: str,
@@ -54,7 +54,7 @@ class Trial:
         self.lease_expires_at = lease_expires_at
         self.lease_seconds = lease_seconds
         self._finished = threading.Event()
-        self._heartbeat: Optional[_Heartbeat] = None
+        self._heartbeat: _Heartbeat | None = None
 
     def __repr__(self) -> str:
         return f"Trial({self.trial}, params={self.params}, tau={self.tau}, phase={self.phase!r})"
@@ -68,27 +68,32 @@ class Trial:
     def _transport(self) -> Transport:
         return self.study.transport
 
-    def report(self, y: float, y_var: Optional[float] = None) -> None:
+    def report(self, y: float, y_var: float | None = None) -> None:
         """The score at the trial's budget τ (``y_var``: its within-run variance, if known).
         Retried under one Idempotency-Key; the server also takes an identical repeat as a no-op."""
         self._observe(self.tau, y, y_var)
 
-    def checkpoint(self, tau: int, y: float, y_var: Optional[float] = None) -> None:
+    def checkpoint(self, tau: int, y: float, y_var: float | None = None) -> None:
         """The score at a smaller budget the run has just passed (a study budget ≤ τ), posted
         now so that it counts even if the run dies later."""
         self._observe(int(tau), y, y_var)
 
-    def _observe(self, tau: int, y: float, y_var: Optional[float]) -> None:
-        body: dict[str, object] = {"study": self.study.name, "trial": self.trial, "tau": tau, "y": _finite("y", y)}
+    def _observe(self, tau: int, y: float, y_var: float | None) -> None:
+        body: dict[str, object] = {
+            "study": self.study.name,
+            "trial": self.trial,
+            "tau": tau,
+            "y": _finite("y", y),
+        }
         if y_var is not None:
             body["y_var"] = _finite("y_var", y_var)
         self._transport.post("/observe", body, keyed=True)
         if tau == self.tau:
             self._finished.set()
 
-    def fail(self, reason: Optional[str] = None) -> None:
+    def fail(self, reason: str | None = None) -> None:
         """The run failed: the trial stops steering the model and is not handed out again."""
-        body: Optional[dict[str, object]] = None if reason is None else {"reason": reason[:REASON_LIMIT]}
+        body: dict[str, object] | None = None if reason is None else {"reason": reason[:REASON_LIMIT]}
         self._end("fail", "failed", body)
 
     def abandon(self) -> None:
@@ -99,13 +104,17 @@ class Trial:
         """Extend the lease by its length."""
         self._transport.post(f"/trials/{self.trial}/heartbeat")
 
-    def _end(self, action: str, state: str, body: Optional[dict[str, object]]) -> None:
+    def _end(self, action: str, state: str, body: dict[str, object] | None) -> None:
         try:
             self._transport.post(f"/trials/{self.trial}/{action}", body)
         except BesdError as e:
             # These routes take no Idempotency-Key: when a retry finds the trial finished, an
             # earlier try may have been the one that finished it.
-            if not (e.code == "trial_finished" and e.attempts > 1 and self.study.trial_record(self.trial).state == state):
+            if not (
+                e.code == "trial_finished"
+                and e.attempts > 1
+                and self.study.trial_record(self.trial).state == state
+            ):
                 raise
         self._finished.set()
 
@@ -116,9 +125,9 @@ class Trial:
 
     def __exit__(
         self,
-        kind: Optional[Type[BaseException]],
-        error: Optional[BaseException],
-        traceback: Optional[TracebackType],
+        kind: type[BaseException] | None,
+        error: BaseException | None,
+        traceback: TracebackType | None,
     ) -> None:
         if self._heartbeat is not None:
             self._heartbeat.stop()
@@ -147,7 +156,9 @@ class _Heartbeat:
     def __init__(self, transport: Transport, trial: int, interval: float) -> None:
         # One try per beat, bounded by the beat: the next beat is the retry, and stop() never
         # waits out a long backoff.
-        self._transport = Transport(transport.base, transport.token, RetryPolicy(attempts=1), min(transport.timeout, interval))
+        self._transport = Transport(
+            transport.base, transport.token, RetryPolicy(attempts=1), min(transport.timeout, interval)
+        )
         self._trial = trial
         self._interval = interval
         self._stop = threading.Event()
