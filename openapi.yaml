@@ -1511,7 +1511,7 @@ components:
             format: double
           description: One cost per budget, each between 1e-12 and 1e20; defaults to the budgets.
         goal:
-          $ref: '#/components/schemas/GoalName'
+          $ref: '#/components/schemas/Goal'
         initial_design:
           type:
           - integer
@@ -1541,18 +1541,18 @@ components:
         space:
           type: array
           items:
-            $ref: '#/components/schemas/ParamSpec'
+            $ref: '#/components/schemas/Param'
           description: 1 to 1000 parameters with distinct names.
           maxItems: 1000
           minItems: 1
         strategy:
           oneOf:
           - type: 'null'
-          - $ref: '#/components/schemas/StrategyName'
+          - $ref: '#/components/schemas/Strategy'
         task:
           oneOf:
           - type: 'null'
-          - $ref: '#/components/schemas/TaskName'
+          - $ref: '#/components/schemas/Task'
       additionalProperties: false
     EnqueueRequest:
       type: object
@@ -1606,7 +1606,7 @@ components:
           description: Why the run failed (at most 2000 characters).
           maxLength: 2000
       additionalProperties: false
-    GoalName:
+    Goal:
       type: string
       enum:
       - minimize
@@ -1789,9 +1789,9 @@ components:
             type: integer
             format: int64
           description: The ids of the observations this post stands for.
-    ParamSpec:
+    Param:
       type: object
-      description: One coordinate of the box Θ.
+      description: 'One coordinate of the box Θ: a closed interval [low, high].'
       required:
       - name
       - low
@@ -1958,7 +1958,7 @@ components:
       - abandoned
       - failed
       - expired
-    StrategyName:
+    Strategy:
       type: string
       enum:
       - besd
@@ -1995,7 +1995,7 @@ components:
             type: number
             format: double
         goal:
-          $ref: '#/components/schemas/GoalName'
+          $ref: '#/components/schemas/Goal'
         initial_design:
           type: integer
           minimum: 0
@@ -2012,13 +2012,13 @@ components:
         space:
           type: array
           items:
-            $ref: '#/components/schemas/ParamSpec'
+            $ref: '#/components/schemas/Param'
         strategy:
-          $ref: '#/components/schemas/StrategyName'
+          $ref: '#/components/schemas/Strategy'
         task:
           oneOf:
           - type: 'null'
-          - $ref: '#/components/schemas/TaskName'
+          - $ref: '#/components/schemas/Task'
     StudyList:
       type: object
       required:
@@ -2134,9 +2134,11 @@ components:
         trial:
           type: integer
           format: int64
-    TaskName:
+    Task:
       type: string
-      description: A simulated task the study optimises (DESIGN §5), for `besd worker` and pictures.
+      description: |-
+        A task family: everything fixed about it (the table in DESIGN §5). A study names one for
+        `besd worker` and the pictures.
       enum:
       - gw10
       - gw20

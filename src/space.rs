@@ -3,6 +3,7 @@
 //! everything downstream (engine, server, workers) can rely on them without re-checking.
 
 use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
 
 /// Why a specification, a design point or a budget was refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -48,12 +49,16 @@ pub const MIN_WIDTH: f64 = 1e-100;
 pub const MIN_COST: f64 = 1e-12;
 pub const MAX_COST: f64 = 1e20;
 
-/// One coordinate of Θ: a closed interval [low, high].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// One coordinate of the box Θ: a closed interval [low, high].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Param {
+    #[schema(min_length = 1)]
     pub name: String,
+    /// Bounds lie within ±1e100 and high − low ≥ 1e-100.
+    #[schema(minimum = -1e100, maximum = 1e100)]
     pub low: f64,
+    #[schema(minimum = -1e100, maximum = 1e100)]
     pub high: f64,
 }
 
@@ -63,7 +68,7 @@ impl Param {
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, ToSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum Goal {
     #[default]
@@ -81,7 +86,7 @@ impl Goal {
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, ToSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum Strategy {
     #[default]

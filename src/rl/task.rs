@@ -5,13 +5,15 @@ use std::str::FromStr;
 
 use rand::Rng;
 use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
 
 use super::gridworld::{gw10_map, gw20_map, key_map, GridMap};
 use super::RlError;
 use crate::space::{Param, Space};
 
-/// A task family: everything fixed about it (the table in DESIGN §5).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+/// A task family: everything fixed about it (the table in DESIGN §5). A study names one for
+/// `besd worker` and the pictures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, ToSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum Task {
     Gw10,

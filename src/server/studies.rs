@@ -25,58 +25,6 @@ pub fn router() -> Router<App> {
         .route("/studies/{name}", get(show).delete(delete))
 }
 
-/// One coordinate of the box Θ.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct ParamSpec {
-    #[schema(min_length = 1)]
-    pub name: String,
-    /// Bounds lie within ±1e100 and high − low ≥ 1e-100.
-    #[schema(minimum = -1e100, maximum = 1e100)]
-    pub low: f64,
-    #[schema(minimum = -1e100, maximum = 1e100)]
-    pub high: f64,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ToSchema)]
-#[serde(rename_all = "lowercase")]
-pub enum GoalName {
-    Minimize,
-    Maximize,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ToSchema, Default)]
-#[serde(rename_all = "lowercase")]
-pub enum StrategyName {
-    #[default]
-    Besd,
-    Ei,
-    Lcb,
-    Hyperband,
-    Random,
-}
-
-/// A simulated task the study optimises (DESIGN §5), for `besd worker` and pictures.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ToSchema)]
-#[serde(rename_all = "lowercase")]
-pub enum TaskName {
-    Gw10,
-    Gw20,
-    Key,
-    Mc,
-}
-
-impl TaskName {
-    pub fn task(self) -> Task {
-        match self {
-            TaskName::Gw10 => Task::Gw10,
-            TaskName::Gw20 => Task::Gw20,
-            TaskName::Key => Task::Key,
-            TaskName::Mc => Task::Mc,
-        }
-    }
-}
-
 /// POST /studies.
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
@@ -86,14 +34,14 @@ pub struct CreateStudy {
     pub name: String,
     /// 1 to 1000 parameters with distinct names.
     #[schema(min_items = 1, max_items = 1000)]
-    pub space: Vec<ParamSpec>,
+    pub space: Vec<Param>,
     /// 1 to 1000 strictly increasing positive integers τ₁ < … < τ_max.
     #[schema(min_items = 1, max_items = 1000)]
     pub budgets: Vec<u64>,
     /// One cost per budget, each between 1e-12 and 1e20; defaults to the budgets.
     pub costs: Option<Vec<f64>>,
-    pub goal: GoalName,
-    pub strategy: Option<StrategyName>,
+    pub goal: Goal,
+    pub strategy: Option<Strategy>,
     /// Points of the Latin-hypercube initial design (1–10000, default 10).
     #[schema(minimum = 1, maximum = 10000)]
     pub initial_design: Option<usize>,
@@ -104,52 +52,36 @@ pub struct CreateStudy {
     pub lease_seconds: Option<u64>,
     /// One run to τ_max reports every smaller budget it passes (default false).
     pub checkpoints: Option<bool>,
-    pub task: Option<TaskName>,
+    pub task: Option<Task>,
 }
 
 /// A study's specification with every default filled in (what identical creates compare).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct StudyConfig {
     pub name: String,
-    pub space: Vec<ParamSpec>,
+    pub space: Vec<Param>,
     pub budgets: Vec<u64>,
     pub costs: Vec<f64>,
-    pub goal: GoalName,
-    pub strategy: StrategyName,
+    pub goal: Goal,
+    pub strategy: Strategy,
     pub initial_design: usize,
     pub seed: u64,
     pub lease_seconds: u64,
     pub checkpoints: bool,
-    pub task: Option<TaskName>,
+    pub task: Option<Task>,
 }
 
 impl StudyConfig {
     fn spec(&self) -> Result<StudySpec, AppError> {
-        let params = self
-            .space
-            .iter()
-            .map(|p| Param {
-                name: p.name.clone(),
-                low: p.low,
-                high: p.high,
-            })
-            .collect();
-        let space = Space::new(params, self.budgets.clone(), Some(self.costs.clone()))?;
-        let goal = match self.goal {
-            GoalName::Minimize => Goal::Minimize,
-            GoalName::Maximize => Goal::Maximize,
-        };
-        let strategy = match self.strategy {
-            StrategyName::Besd => Strategy::Besd,
-            StrategyName::Ei => Strategy::Ei,
-            StrategyName::Lcb => Strategy::Lcb,
-            StrategyName::Hyperband => Strategy::Hyperband,
-            StrategyName::Random => Strategy::Random,
-        };
+        let space = Space::new(
+            self.space.clone(),
+            self.budgets.clone(),
+            Some(self.costs.clone()),
+        )?;
         Ok(StudySpec::new(
             space,
-            goal,
-            strategy,
+            self.goal,
+            self.strategy,
             self.initial_design,
             self.seed,
             self.checkpoints,
@@ -161,16 +93,7 @@ impl CreateStudy {
     fn parse(self) -> Result<(StudyName, StudyConfig, StudySpec), AppError> {
         let name = StudyName::parse(&self.name)?;
         // Space::new fills in and checks the costs; keep its answer as the canonical one.
-        let params: Vec<Param> = self
-            .space
-            .iter()
-            .map(|p| Param {
-                name: p.name.clone(),
-                low: p.low,
-                high: p.high,
-            })
-            .collect();
-        let space = Space::new(params, self.budgets.clone(), self.costs)?;
+        let space = Space::new(self.space.clone(), self.budgets.clone(), self.costs)?;
         let config = StudyConfig {
             name: self.name,
             space: self.space,

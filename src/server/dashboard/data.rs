@@ -177,7 +177,7 @@ pub fn path_svg(study: &Study, snap: &Snapshot, plane: Plane) -> String {
     pictures::path_svg(&PathChart {
         path: &path,
         space: &axes(study),
-        task: study.config.task.map(|t| t.task()),
+        task: study.config.task,
         x: plane.x,
         y: plane.y.unwrap_or(plane.x),
     })
