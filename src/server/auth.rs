@@ -7,19 +7,10 @@ use axum::extract::{Request, State};
 use axum::http::{header, Method, StatusCode};
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
-use sha2::{Digest, Sha256};
-use subtle::ConstantTimeEq;
 
+use super::credentials::{session_cookie_ok, token_matches};
 use super::error::AppError;
 use super::{dashboard, App};
-
-pub fn digest(token: &str) -> [u8; 32] {
-    digest_bytes(token.as_bytes())
-}
-
-pub fn digest_bytes(bytes: &[u8]) -> [u8; 32] {
-    Sha256::digest(bytes).into()
-}
 
 pub async fn require_token(State(app): State<App>, request: Request, next: Next) -> Response {
     let Some(expected) = app.token else {
@@ -36,9 +27,9 @@ pub async fn require_token(State(app): State<App>, request: Request, next: Next)
         .and_then(|v| v.split_once(' '))
         // The scheme is case-insensitive (RFC 9110 §11.1); the token is not.
         .and_then(|(scheme, token)| scheme.eq_ignore_ascii_case("bearer").then_some(token));
-    let ok = presented.is_some_and(|token| bool::from(digest(token).ct_eq(&expected)));
+    let ok = presented.is_some_and(|token| token_matches(token, &expected));
     let reads = matches!(*request.method(), Method::GET | Method::HEAD);
-    if ok || (reads && dashboard::session_cookie_ok(&expected, request.headers())) {
+    if ok || (reads && session_cookie_ok(&expected, request.headers())) {
         next.run(request).await
     } else if reads && dashboard::is_page(path) {
         let here = request.uri().path_and_query().map_or(path, |p| p.as_str());

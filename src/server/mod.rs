@@ -2,6 +2,7 @@
 
 mod auth;
 pub mod compute;
+mod credentials;
 mod dashboard;
 mod domain;
 mod engines;
@@ -73,7 +74,7 @@ impl App {
             engines: Engines::default(),
             metrics: Metrics::default(),
             inflight: InFlight::default(),
-            token: token.map(auth::digest),
+            token: token.map(credentials::digest),
         }))
     }
 
@@ -125,6 +126,7 @@ pub fn router(app: App) -> Router {
         .merge(observations::router())
         .merge(model::router())
         .merge(health::router())
+        .merge(openapi::router())
         .fallback(error::no_route)
         .method_not_allowed_fallback(error::wrong_method)
         .layer(axum::middleware::from_fn_with_state(

@@ -1,11 +1,21 @@
-//! The OpenAPI document, generated from the handlers and their types. The committed
-//! openapi.yaml must equal `besd openapi` (a test checks it).
+//! The OpenAPI document, generated from the handlers and their types, and its route. The
+//! committed openapi.yaml must equal `besd openapi` (a test checks it).
 
+use axum::http::header;
+use axum::response::IntoResponse;
+use axum::routing::get;
+use axum::Router;
 use utoipa::openapi::security::{Http, HttpAuthScheme, SecurityScheme};
 use utoipa::{Modify, OpenApi};
 
 use super::dashboard::{self, login};
+use super::error::ErrorBody;
+use super::App;
 use super::{error, health, metrics, model, observations, observe, studies, suggest, trials};
+
+pub fn router() -> Router<App> {
+    Router::new().route("/openapi.yaml", get(spec))
+}
 
 struct BearerScheme;
 
@@ -34,7 +44,7 @@ impl Modify for BearerScheme {
         trials::enqueue, trials::heartbeat, trials::abandon, trials::fail, trials::list,
         observations::list,
         model::recommendation, model::predict, model::acquisition, model::model,
-        health::healthz, metrics::metrics, health::spec,
+        health::healthz, metrics::metrics, spec,
         dashboard::index, dashboard::dashboard, dashboard::observations_svg, dashboard::path_svg,
         dashboard::posterior_svg, login::form, login::sign_in,
     ),
@@ -55,4 +65,14 @@ pub fn yaml() -> String {
     ApiDoc::openapi()
         .to_yaml()
         .expect("the OpenAPI document serialises")
+}
+
+#[utoipa::path(get, operation_id = "get_openapi", path = "/openapi.yaml", tag = "service",
+    responses(
+        (status = 200, description = "this document", content_type = "application/yaml", body = Object),
+        (status = 401, description = "missing or wrong bearer token", body = ErrorBody),
+    ),
+    security((), ("bearer" = [])))]
+pub async fn spec() -> impl IntoResponse {
+    ([(header::CONTENT_TYPE, "application/yaml")], yaml())
 }

@@ -5,42 +5,17 @@
 
 use axum::extract::rejection::FormRejection;
 use axum::extract::State;
-use axum::http::{header, HeaderMap, StatusCode};
+use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Form;
 use serde::Deserialize;
-use subtle::ConstantTimeEq;
 use utoipa::{IntoParams, ToSchema};
 
-use super::super::auth;
+use super::super::credentials::{self, COOKIE};
 use super::super::error::{AppError, ErrorBody};
 use super::super::extract::Query;
 use super::super::App;
 use super::{html, pages};
-
-const COOKIE: &str = "besd_session";
-
-/// The cookie's value: derived from the token, so the token itself never sits in a browser.
-fn session_value(token_digest: &[u8; 32]) -> String {
-    let mut material = b"besd session cookie\n".to_vec();
-    material.extend_from_slice(token_digest);
-    auth::digest_bytes(&material)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
-}
-
-/// Whether the request carries the session cookie of this server's token.
-pub fn session_cookie_ok(token_digest: &[u8; 32], headers: &HeaderMap) -> bool {
-    let expected = session_value(token_digest);
-    headers
-        .get_all(header::COOKIE)
-        .iter()
-        .filter_map(|v| v.to_str().ok())
-        .flat_map(|v| v.split(';'))
-        .filter_map(|pair| pair.trim().strip_prefix(COOKIE)?.strip_prefix('='))
-        .any(|value| bool::from(value.as_bytes().ct_eq(expected.as_bytes())))
-}
 
 /// The routes a browser opens by hand: without credentials they answer with the form.
 pub fn is_page(path: &str) -> bool {
@@ -121,7 +96,7 @@ pub async fn sign_in(
     let Some(expected) = app.token else {
         return Ok(see_other(next));
     };
-    if !bool::from(auth::digest(&form.token).ct_eq(&expected)) {
+    if !credentials::token_matches(&form.token, &expected) {
         return Ok(login_page(
             next,
             StatusCode::UNAUTHORIZED,
@@ -130,7 +105,7 @@ pub async fn sign_in(
     }
     let cookie = format!(
         "{COOKIE}={}; Path=/; HttpOnly; SameSite=Strict",
-        session_value(&expected)
+        credentials::session_value(&expected)
     );
     let mut response = see_other(next);
     response.headers_mut().insert(
@@ -160,23 +135,5 @@ mod tests {
         ] {
             assert_eq!(safe_next(bad), "/", "{bad:?}");
         }
-    }
-
-    #[test]
-    fn the_cookie_is_checked_exactly() {
-        let token = auth::digest("s3cret");
-        let value = session_value(&token);
-        let mut headers = HeaderMap::new();
-        headers.insert(
-            header::COOKIE,
-            format!("a=1; {COOKIE}={value}").parse().unwrap(),
-        );
-        assert!(session_cookie_ok(&token, &headers));
-        assert!(!session_cookie_ok(&auth::digest("other"), &headers));
-        let mut wrong = HeaderMap::new();
-        let cut = &value[..value.len() - 1];
-        wrong.insert(header::COOKIE, format!("{COOKIE}={cut}").parse().unwrap());
-        assert!(!session_cookie_ok(&token, &wrong));
-        assert!(!value.contains("s3cret"));
     }
 }

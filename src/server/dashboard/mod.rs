@@ -22,7 +22,7 @@ use super::App;
 use data::{Plane, Snapshot};
 use pages::{IndexRow, Pictures};
 
-pub use login::{is_page, login_page, session_cookie_ok};
+pub use login::{is_page, login_page};
 
 pub fn router() -> Router<App> {
     Router::new()
