@@ -116,7 +116,7 @@ async fn creates_the_study_and_posts_its_simulations_at_every_budget() {
             .map(|x| x.as_f64().unwrap())
             .collect();
         // Recompute the trial independently of the worker loop: same seed, same numbers.
-        let want = worker::simulate_trial(
+        let want = besd::rl::simulate_trial(
             Task::Gw10,
             &theta,
             &[200, 600, 1000],

@@ -16,7 +16,7 @@ use serde_json::Value;
 use super::plan::{GridRecorder, Plan};
 use super::{Algorithm, ExperimentError, ServerArm};
 use crate::engine::{Engine, EngineError, Observation, Trial, TrialState};
-use crate::rl::Task;
+use crate::rl::{simulate_trial, Task};
 use crate::space::{Goal, StudySpec};
 use crate::worker::{self, Client, RetryPolicy};
 
@@ -133,7 +133,7 @@ pub fn run_in_process(
             recommendation(&mut engine, plan, algorithm, trials.len())
         })?;
         let report = reported_budgets(plan, algorithm, suggestion.tau);
-        let checkpoints = worker::simulate_trial(
+        let checkpoints = simulate_trial(
             plan.task,
             &suggestion.theta,
             &report,

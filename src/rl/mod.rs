@@ -12,9 +12,11 @@ pub mod mountain_car;
 pub mod qlearning;
 pub mod shaping;
 pub mod task;
+pub mod trial;
 
 pub use evaluate::{score, test_set_performance, Checkpoint, TestPerformance};
 pub use task::{Env, Task};
+pub use trial::simulate_trial;
 
 use crate::space::SpecError;
 
