@@ -16,4 +16,5 @@ pub mod rl;
 pub mod server;
 pub mod space;
 pub mod store;
+pub mod telemetry;
 pub mod worker;

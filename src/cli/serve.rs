@@ -1,20 +1,14 @@
 //! `besd serve`: the optimisation service on SQLite.
 
-use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use anyhow::Context;
-use clap::{Args, ValueEnum};
+use clap::Args;
 
 use super::CliError;
 use crate::server::{self, App};
 use crate::store::Store;
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum LogFormat {
-    Text,
-    Json,
-}
+use crate::telemetry::{self, LogFormat};
 
 #[derive(Debug, Args)]
 pub struct ServeArgs {
@@ -36,24 +30,11 @@ pub struct ServeArgs {
     pub engine_threads: usize,
 }
 
-fn init_logs(format: LogFormat) {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,sqlx=warn"));
-    let builder = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::stderr().is_terminal());
-    let _ = match format {
-        LogFormat::Text => builder.try_init(),
-        LogFormat::Json => builder.json().try_init(),
-    };
-}
-
 pub fn run(args: ServeArgs) -> Result<(), CliError> {
     if args.token.as_deref() == Some("") {
         return Err(CliError::usage("--token must not be empty"));
     }
-    init_logs(args.log_format);
+    telemetry::init(args.log_format);
     server::compute::configure(args.engine_threads);
     let runtime = tokio::runtime::Runtime::new().context("cannot start the async runtime")?;
     runtime.block_on(async {

@@ -4,6 +4,7 @@ use rand::Rng;
 
 use super::CliError;
 use crate::rl::Task;
+use crate::telemetry::{self, LogFormat};
 use crate::worker::{self, Client, RetryPolicy, WorkerConfig};
 
 #[derive(Debug, clap::Args)]
@@ -33,6 +34,9 @@ pub struct Args {
     /// Seed of the environments and agents (default: random); trial i uses (seed, i).
     #[arg(long)]
     seed: Option<u64>,
+    /// Log lines as human text or as JSON lines.
+    #[arg(long, env = "BESD_LOG_FORMAT", value_enum, default_value = "text")]
+    log_format: LogFormat,
 }
 
 pub fn run(args: Args) -> Result<(), CliError> {
@@ -64,7 +68,7 @@ pub fn run(args: Args) -> Result<(), CliError> {
         max_cost: args.max_cost,
         seed: args.seed.unwrap_or_else(|| rand::rng().random()),
     };
-    init_tracing();
+    telemetry::init(args.log_format);
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
@@ -86,14 +90,4 @@ pub fn run(args: Args) -> Result<(), CliError> {
         }
     );
     Ok(())
-}
-
-/// Log lines on stderr, `info` unless RUST_LOG says otherwise.
-fn init_tracing() {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .try_init();
 }
