@@ -8,6 +8,7 @@ use axum::Json;
 use serde::Serialize;
 use utoipa::ToSchema;
 
+use super::request_id::RequestId;
 use crate::engine::EngineError;
 use crate::space::SpecError;
 use crate::store::StoreError;
@@ -117,19 +118,54 @@ impl From<QueryRejection> for AppError {
     }
 }
 
-impl IntoResponse for AppError {
-    fn into_response(self) -> Response {
-        if self.status.is_server_error() {
-            tracing::error!(code = self.code, message = %self.message, "request failed");
-        }
-        let body = ErrorBody {
+impl AppError {
+    /// What the client sees. A server-side failure shows only its kind and the request id to
+    /// quote: its details may name files, SQL or internals, so they go to the log, whose
+    /// lines carry the same id.
+    pub fn body(self) -> ErrorBody {
+        let message = if self.status.is_server_error() {
+            tracing::error!(code = self.code, detail = %self.message, "request failed");
+            public_message(self.code, &self.message)
+        } else {
+            self.message
+        };
+        ErrorBody {
             error: ErrorDetail {
                 code: self.code.to_string(),
-                message: self.message,
+                message,
             },
-        };
-        let mut response = (self.status, Json(body)).into_response();
-        if self.status == StatusCode::UNAUTHORIZED {
+        }
+    }
+}
+
+/// "internal error" or "storage unavailable", with the request id when there is one. A
+/// storage fault the operator must fix (read-only file, full disk, foreign lock) is named,
+/// in SQLite's own words, so the client can tell it from a passing hiccup.
+fn public_message(code: &str, detail: &str) -> String {
+    let kind = if code == "storage_unavailable" {
+        let cause = [
+            ("readonly", " (the database is readonly)"),
+            ("is full", " (the disk is full)"),
+            ("locked", " (the database is locked)"),
+        ]
+        .into_iter()
+        .find(|(sign, _)| detail.contains(sign))
+        .map_or("", |(_, cause)| cause);
+        format!("storage unavailable{cause}")
+    } else {
+        "internal error".to_string()
+    };
+    match RequestId::current() {
+        Some(id) => format!("{kind}; request id {id}"),
+        None => kind,
+    }
+}
+
+impl IntoResponse for AppError {
+    fn into_response(self) -> Response {
+        let status = self.status;
+        let mut response = (status, Json(self.body())).into_response();
+        if status == StatusCode::UNAUTHORIZED {
             response
                 .headers_mut()
                 .insert(header::WWW_AUTHENTICATE, "Bearer".parse().expect("static"));

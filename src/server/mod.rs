@@ -15,6 +15,7 @@ mod model;
 mod observations;
 mod observe;
 pub mod openapi;
+mod request_id;
 mod serve;
 mod studies;
 mod suggest;
@@ -23,16 +24,13 @@ mod trials;
 use std::collections::HashMap;
 use std::future::Future;
 use std::ops::Deref;
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, RwLock};
 use std::time::Duration;
 
-use axum::extract::Request;
 use axum::response::IntoResponse;
 use axum::Router;
 use tokio::net::TcpListener;
 use tower_http::catch_panic::CatchPanicLayer;
-use tower_http::trace::TraceLayer;
 
 pub use error::{AppError, ErrorBody};
 
@@ -134,36 +132,15 @@ pub fn router(app: App) -> Router {
             auth::require_token,
         ))
         // A bug in a handler answers 500 in JSON instead of dropping the connection.
+        // The panic hook has already written where and why.
         .layer(CatchPanicLayer::custom(|_| {
-            AppError::internal("the server hit a bug answering this request; it is logged")
-                .into_response()
+            AppError::internal("a handler panicked").into_response()
         }))
         .layer(axum::middleware::from_fn_with_state(
             app.clone(),
             metrics::track,
         ))
-        .layer(
-            TraceLayer::new_for_http()
-                .make_span_with(|request: &Request| {
-                    // Numbers the requests of this process, so a log line finds its request.
-                    static NEXT_ID: AtomicU64 = AtomicU64::new(1);
-                    tracing::info_span!(
-                        "request",
-                        id = NEXT_ID.fetch_add(1, Ordering::Relaxed),
-                        method = %request.method(),
-                        path = %request.uri().path(),
-                    )
-                })
-                .on_response(
-                    |response: &axum::response::Response, latency: Duration, _: &tracing::Span| {
-                        tracing::info!(
-                            status = response.status().as_u16(),
-                            latency_ms = latency.as_secs_f64() * 1e3,
-                            "answered"
-                        );
-                    },
-                ),
-        )
+        .layer(axum::middleware::from_fn(request_id::track))
         .with_state(app)
 }
 

@@ -255,7 +255,7 @@ fn render_created(created: &StudyCreated) -> crate::store::Answer {
             status,
             &StudyView::new(&study, created.study.n_observations, &created.stats),
         ),
-        Err(e) => answer(500, &e.message),
+        Err(e) => answer(500, &e.body()),
     }
 }
 
