@@ -25,28 +25,28 @@ use serde_json::{json, Value};
 use super::CliError;
 
 #[derive(Debug, Args)]
-pub struct BenchLoadArgs {
+pub(crate) struct BenchLoadArgs {
     /// Concurrent HTTP clients.
     #[arg(long, default_value_t = 32)]
-    pub clients: usize,
+    pub(crate) clients: usize,
     /// Seconds each throughput phase runs.
     #[arg(long, default_value_t = 5.0)]
-    pub seconds: f64,
+    pub(crate) seconds: f64,
     /// Observations in the study whose suggestions are timed.
     #[arg(long, default_value_t = 200)]
-    pub suggest_n: usize,
+    pub(crate) suggest_n: usize,
     /// Suggestions timed (each by a new worker, so each computes).
     #[arg(long, default_value_t = 10)]
-    pub suggests: usize,
+    pub(crate) suggests: usize,
     /// Directory for the scratch databases (default: the system's temporary directory).
     #[arg(long)]
-    pub dir: Option<PathBuf>,
+    pub(crate) dir: Option<PathBuf>,
     /// Passed to the server's `--engine-threads` (0: one per core).
     #[arg(long, default_value_t = 0)]
-    pub engine_threads: usize,
+    pub(crate) engine_threads: usize,
 }
 
-pub fn run(args: BenchLoadArgs) -> Result<(), CliError> {
+pub(crate) fn run(args: BenchLoadArgs) -> Result<(), CliError> {
     if args.clients == 0 || !args.seconds.is_finite() || args.seconds <= 0.0 || args.suggests == 0 {
         return Err(CliError::usage(
             "--clients, --seconds and --suggests must be positive",
@@ -294,6 +294,7 @@ impl Server {
     /// SIGTERM, then waits for the graceful shutdown.
     fn stop(mut self) -> anyhow::Result<()> {
         #[cfg(unix)]
+        #[allow(unsafe_code)]
         // SAFETY: kill only reads its integer arguments; the pid is our own child's.
         unsafe {
             libc::kill(self.child.id() as libc::pid_t, libc::SIGTERM);
@@ -333,6 +334,7 @@ fn cpu_seconds(pid: &str) -> anyhow::Result<f64> {
         .collect();
     let ticks: f64 = fields[11].parse::<f64>()? + fields[12].parse::<f64>()?;
     #[cfg(unix)]
+    #[allow(unsafe_code)]
     // SAFETY: sysconf only reads its argument.
     let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
     #[cfg(not(unix))]

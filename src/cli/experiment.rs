@@ -10,7 +10,7 @@ use crate::experiment::{self, plot::mean_band, Algorithm, Config, ServerArm, Sum
 use crate::rl::Task;
 
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Task: gw10, gw20, key, mc, or all.
     #[arg(long)]
     env: String,
@@ -70,7 +70,7 @@ fn parse_algorithms(text: &str) -> Result<Vec<Algorithm>, CliError> {
     Ok(algorithms)
 }
 
-pub fn run(args: Args) -> Result<(), CliError> {
+pub(crate) fn run(args: Args) -> Result<(), CliError> {
     let tasks = parse_tasks(&args.env)?;
     let algorithms = parse_algorithms(&args.algorithms)?;
     if args.replot {

@@ -12,15 +12,15 @@ use clap::Args;
 use super::CliError;
 
 #[derive(Debug, Args)]
-pub struct HealthcheckArgs {
+pub(crate) struct HealthcheckArgs {
     /// Address of the server.
     #[arg(long, env = "BESD_HEALTHCHECK_ADDR", default_value = "127.0.0.1:8080")]
-    pub addr: String,
+    pub(crate) addr: String,
 }
 
 const TIMEOUT: Duration = Duration::from_secs(3);
 
-pub fn run(args: HealthcheckArgs) -> Result<(), CliError> {
+pub(crate) fn run(args: HealthcheckArgs) -> Result<(), CliError> {
     let addr = args
         .addr
         .to_socket_addrs()

@@ -4,17 +4,17 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-pub mod bench_load;
-pub mod experiment;
-pub mod healthcheck;
-pub mod openapi;
-pub mod serve;
-pub mod simulate;
-pub mod worker;
+mod bench_load;
+mod experiment;
+mod healthcheck;
+mod openapi;
+mod serve;
+mod simulate;
+mod worker;
 
 /// What a subcommand can fail with: a usage error (exit status 2) or anything else (1).
 #[derive(Debug, thiserror::Error)]
-pub enum CliError {
+pub(crate) enum CliError {
     #[error("{0}")]
     Usage(String),
     #[error(transparent)]
@@ -22,7 +22,7 @@ pub enum CliError {
 }
 
 impl CliError {
-    pub fn usage(message: impl Into<String>) -> Self {
+    pub(crate) fn usage(message: impl Into<String>) -> Self {
         CliError::Usage(message.into())
     }
 }
@@ -33,13 +33,13 @@ impl CliError {
     version,
     about = "Bayesian exploratory subgoal design: cost-aware multi-fidelity Bayesian optimisation"
 )]
-pub struct Cli {
+pub(crate) struct Cli {
     #[command(subcommand)]
-    pub command: Command,
+    pub(crate) command: Command,
 }
 
 #[derive(Debug, Subcommand)]
-pub enum Command {
+pub(crate) enum Command {
     /// Run the optimisation service (HTTP + SQLite).
     Serve(serve::ServeArgs),
     /// Print the OpenAPI document the server serves.
@@ -81,7 +81,7 @@ pub fn main() -> ExitCode {
 }
 
 /// Resolves on Ctrl-C (SIGINT) or SIGTERM; a signal that cannot be watched never fires.
-pub async fn shutdown_signal() {
+pub(crate) async fn shutdown_signal() {
     let interrupt = async {
         if tokio::signal::ctrl_c().await.is_err() {
             std::future::pending::<()>().await;

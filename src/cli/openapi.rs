@@ -2,7 +2,7 @@
 
 use super::CliError;
 
-pub fn run() -> Result<(), CliError> {
+pub(crate) fn run() -> Result<(), CliError> {
     print!("{}", crate::server::openapi::yaml());
     Ok(())
 }

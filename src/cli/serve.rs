@@ -11,26 +11,26 @@ use crate::store::Store;
 use crate::telemetry::{self, LogFormat};
 
 #[derive(Debug, Args)]
-pub struct ServeArgs {
+pub(crate) struct ServeArgs {
     /// Address to listen on.
     #[arg(long, env = "BESD_ADDR", default_value = "127.0.0.1:8080")]
-    pub addr: String,
+    pub(crate) addr: String,
     /// SQLite database file (created if missing).
     #[arg(long, env = "BESD_DB", default_value = "besd.db")]
-    pub db: PathBuf,
+    pub(crate) db: PathBuf,
     /// Require `Authorization: Bearer <token>` on every route but /healthz.
     #[arg(long, env = "BESD_TOKEN", hide_env_values = true)]
-    pub token: Option<String>,
+    pub(crate) token: Option<String>,
     /// Request logs as human text or as JSON lines.
     #[arg(long, env = "BESD_LOG_FORMAT", value_enum, default_value = "text")]
-    pub log_format: LogFormat,
+    pub(crate) log_format: LogFormat,
     /// Threads for model work (fits, acquisition); 0 means one per core. They run at a lower
     /// priority than request handling, so using every core does not slow the HTTP side.
     #[arg(long, env = "BESD_ENGINE_THREADS", default_value_t = 0)]
-    pub engine_threads: usize,
+    pub(crate) engine_threads: usize,
 }
 
-pub fn run(args: ServeArgs) -> Result<(), CliError> {
+pub(crate) fn run(args: ServeArgs) -> Result<(), CliError> {
     if args.token.as_deref() == Some("") {
         return Err(CliError::usage("--token must not be empty"));
     }

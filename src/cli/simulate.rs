@@ -8,7 +8,7 @@ use super::CliError;
 use crate::rl::{score, Checkpoint, Env, Task};
 
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Task family: gw10, gw20, key or mc.
     #[arg(long)]
     env: String,
@@ -51,7 +51,7 @@ struct Report<'a> {
     checkpoints: &'a [Checkpoint],
 }
 
-pub fn run(args: Args) -> Result<(), CliError> {
+pub(crate) fn run(args: Args) -> Result<(), CliError> {
     let usage = |e: crate::rl::RlError| CliError::usage(e.to_string());
     let task: Task = args.env.parse().map_err(usage)?;
     let theta = args.theta.as_deref().map(parse_theta).transpose()?;

@@ -8,7 +8,7 @@ use crate::telemetry::{self, LogFormat};
 use crate::worker::{self, Client, RetryPolicy, WorkerConfig};
 
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// The server's root URL, e.g. http://127.0.0.1:8080.
     #[arg(long, env = "BESD_SERVER")]
     server: String,
@@ -39,7 +39,7 @@ pub struct Args {
     log_format: LogFormat,
 }
 
-pub fn run(args: Args) -> Result<(), CliError> {
+pub(crate) fn run(args: Args) -> Result<(), CliError> {
     let task: Task = args
         .env
         .parse()

@@ -8,7 +8,10 @@
 
 pub mod evaluate;
 pub mod gridworld;
+// Their hot loops index without bounds checks, each index proven in range where it is used.
+#[allow(unsafe_code)]
 pub mod mountain_car;
+#[allow(unsafe_code)]
 pub mod qlearning;
 pub mod shaping;
 pub mod task;

@@ -48,6 +48,7 @@ fn lower_priority() {
     // calling thread only, not the whole process. Raising one's own nice value needs no
     // privilege; should it fail anyway, the work merely competes at normal priority.
     #[cfg(target_os = "linux")]
+    #[allow(unsafe_code)]
     // SAFETY: getpriority and setpriority only read their integer arguments.
     unsafe {
         let own = libc::getpriority(libc::PRIO_PROCESS, 0);
@@ -95,6 +96,7 @@ mod tests {
     async fn runs_work_at_lower_priority_and_returns_panics() {
         assert_eq!(run(|| 2 + 2).await.unwrap(), 4);
         #[cfg(target_os = "linux")]
+        #[allow(unsafe_code)]
         {
             // SAFETY: getpriority only reads its integer arguments.
             let nice = run(|| unsafe { libc::getpriority(libc::PRIO_PROCESS, 0) })

@@ -1,7 +1,7 @@
 //! The HTTP service: shared state, one router per resource, and the serve loop.
 
 mod auth;
-pub mod compute;
+pub(crate) mod compute;
 mod credentials;
 mod dashboard;
 mod domain;
@@ -14,7 +14,7 @@ mod metrics;
 mod model;
 mod observations;
 mod observe;
-pub mod openapi;
+pub(crate) mod openapi;
 mod request_id;
 mod serve;
 mod studies;
@@ -32,7 +32,7 @@ use axum::Router;
 use tokio::net::TcpListener;
 use tower_http::catch_panic::CatchPanicLayer;
 
-pub use error::{AppError, ErrorBody};
+use error::AppError;
 
 use domain::StudyName;
 use engines::Engines;

@@ -86,6 +86,7 @@ pub async fn track(request: Request, next: Next) -> Response {
 
 #[cfg(test)]
 mod tests {
+    use super::super::error::AppError;
     use super::*;
 
     #[test]
@@ -110,6 +111,25 @@ mod tests {
         assert_ne!(a, b);
         assert_eq!(RequestId::parse(a.as_str()), Some(a.clone()));
         assert_eq!(a.as_str().len(), 16);
+    }
+
+    #[tokio::test]
+    async fn an_internal_error_names_the_id_and_nothing_else() {
+        let failure = || AppError::internal("stored spec of /srv/besd.db is unreadable");
+        let outside = failure().body().error;
+        assert_eq!(
+            (outside.code.as_str(), outside.message.as_str()),
+            ("internal", "internal error")
+        );
+        let id = RequestId::parse("r-7").unwrap();
+        let inside = CURRENT.scope(id, async { failure().body() }).await.error;
+        assert_eq!(inside.message, "internal error; request id r-7");
+        // Client errors keep their message: it is what the client must fix.
+        let invalid = AppError::invalid("invalid_theta", "theta[1] = 3 is outside [0, 1]");
+        assert_eq!(
+            invalid.body().error.message,
+            "theta[1] = 3 is outside [0, 1]"
+        );
     }
 
     #[tokio::test]
