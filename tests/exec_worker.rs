@@ -393,6 +393,7 @@ async fn a_stopped_worker_abandons_its_trial_and_leaves_no_process_behind() {
             tokio::time::sleep(Duration::from_millis(20)).await;
         }
         // SAFETY: signals the worker this test started.
+        #[allow(unsafe_code)]
         unsafe { libc::kill(worker.id().unwrap() as i32, signal) };
         let out = tokio::time::timeout(Duration::from_secs(20), worker.wait_with_output())
             .await

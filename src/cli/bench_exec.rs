@@ -43,7 +43,7 @@ pub struct BenchExecArgs {
 
 const STUDY: &str = "bench-exec";
 
-pub fn run(args: BenchExecArgs) -> Result<(), CliError> {
+pub(crate) fn run(args: BenchExecArgs) -> Result<(), CliError> {
     if !(1..=1024).contains(&args.workers) || !(1..=100).contains(&args.trials) {
         return Err(CliError::usage(
             "--workers must be 1 to 1024 and --trials 1 to 100",

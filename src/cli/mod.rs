@@ -4,19 +4,19 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-pub mod bench_exec;
-pub mod bench_load;
-pub mod experiment;
-pub mod healthcheck;
-pub mod openapi;
-pub mod run;
-pub mod serve;
-pub mod simulate;
-pub mod worker;
+mod bench_exec;
+mod bench_load;
+mod experiment;
+mod healthcheck;
+mod openapi;
+mod run;
+mod serve;
+mod simulate;
+mod worker;
 
 /// What a subcommand can fail with: a usage error (exit status 2) or anything else (1).
 #[derive(Debug, thiserror::Error)]
-pub enum CliError {
+pub(crate) enum CliError {
     #[error("{0}")]
     Usage(String),
     #[error(transparent)]
@@ -24,11 +24,13 @@ pub enum CliError {
 }
 
 impl CliError {
-    pub fn usage(message: impl Into<String>) -> Self {
+    pub(crate) fn usage(message: impl Into<String>) -> Self {
         CliError::Usage(message.into())
     }
 }
 
+/// The whole command line. Public so that tests can check that the command lines written in
+/// deploy recipes parse, without running them.
 #[derive(Debug, Parser)]
 #[command(
     name = "besd",
@@ -37,11 +39,11 @@ impl CliError {
 )]
 pub struct Cli {
     #[command(subcommand)]
-    pub command: Command,
+    pub(crate) command: Command,
 }
 
 #[derive(Debug, Subcommand)]
-pub enum Command {
+pub(crate) enum Command {
     /// Run the optimisation service (HTTP + SQLite).
     Serve(serve::ServeArgs),
     /// Print the OpenAPI document the server serves.
@@ -89,7 +91,7 @@ pub fn main() -> ExitCode {
 }
 
 /// Resolves on Ctrl-C (SIGINT) or SIGTERM; a signal that cannot be watched never fires.
-pub async fn shutdown_signal() {
+pub(crate) async fn shutdown_signal() {
     let interrupt = async {
         if tokio::signal::ctrl_c().await.is_err() {
             std::future::pending::<()>().await;

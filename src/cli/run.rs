@@ -12,6 +12,7 @@ use rand::Rng;
 use super::CliError;
 use crate::worker::exec::{self, ExecConfig};
 use crate::worker::{self, Client, RetryPolicy};
+use crate::telemetry::{self, LogFormat};
 
 #[derive(Debug, clap::Args)]
 #[command(
@@ -53,6 +54,9 @@ pub struct Args {
     /// live trials back first.
     #[arg(long)]
     worker: Option<String>,
+    /// Log lines as human text or as JSON lines.
+    #[arg(long, env = "BESD_LOG_FORMAT", value_enum, default_value = "text")]
+    log_format: LogFormat,
     /// The command to run for each trial, with its arguments (put it after `--`).
     #[arg(
         required = true,
@@ -63,7 +67,7 @@ pub struct Args {
     command: Vec<String>,
 }
 
-pub fn run(args: Args) -> Result<(), CliError> {
+pub(crate) fn run(args: Args) -> Result<(), CliError> {
     worker::check_study_name(&args.study).map_err(|e| CliError::usage(e.to_string()))?;
     let timeout = args
         .timeout
@@ -104,7 +108,7 @@ pub fn run(args: Args) -> Result<(), CliError> {
         max_cost: args.max_cost,
         max_failures: (args.max_failures > 0).then_some(args.max_failures),
     };
-    super::worker::init_tracing();
+    telemetry::init(args.log_format);
     // One thread: the child's parent-death signal follows the thread that spawned it, and
     // the main thread lives as long as the worker.
     let runtime = tokio::runtime::Builder::new_current_thread()

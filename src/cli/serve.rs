@@ -1,59 +1,40 @@
 //! `besd serve`: the optimisation service on SQLite.
 
-use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use anyhow::Context;
-use clap::{Args, ValueEnum};
+use clap::Args;
 
 use super::CliError;
 use crate::server::{self, App};
 use crate::store::Store;
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum LogFormat {
-    Text,
-    Json,
-}
+use crate::telemetry::{self, LogFormat};
 
 #[derive(Debug, Args)]
-pub struct ServeArgs {
+pub(crate) struct ServeArgs {
     /// Address to listen on.
     #[arg(long, env = "BESD_ADDR", default_value = "127.0.0.1:8080")]
-    pub addr: String,
+    pub(crate) addr: String,
     /// SQLite database file (created if missing).
     #[arg(long, env = "BESD_DB", default_value = "besd.db")]
-    pub db: PathBuf,
+    pub(crate) db: PathBuf,
     /// Require `Authorization: Bearer <token>` on every route but /healthz.
     #[arg(long, env = "BESD_TOKEN", hide_env_values = true)]
-    pub token: Option<String>,
+    pub(crate) token: Option<String>,
     /// Request logs as human text or as JSON lines.
     #[arg(long, env = "BESD_LOG_FORMAT", value_enum, default_value = "text")]
-    pub log_format: LogFormat,
+    pub(crate) log_format: LogFormat,
     /// Threads for model work (fits, acquisition); 0 means one per core. They run at a lower
     /// priority than request handling, so using every core does not slow the HTTP side.
     #[arg(long, env = "BESD_ENGINE_THREADS", default_value_t = 0)]
-    pub engine_threads: usize,
+    pub(crate) engine_threads: usize,
 }
 
-fn init_logs(format: LogFormat) {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,sqlx=warn"));
-    let builder = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::stderr().is_terminal());
-    let _ = match format {
-        LogFormat::Text => builder.try_init(),
-        LogFormat::Json => builder.json().try_init(),
-    };
-}
-
-pub fn run(args: ServeArgs) -> Result<(), CliError> {
+pub(crate) fn run(args: ServeArgs) -> Result<(), CliError> {
     if args.token.as_deref() == Some("") {
         return Err(CliError::usage("--token must not be empty"));
     }
-    init_logs(args.log_format);
+    telemetry::init(args.log_format);
     server::compute::configure(args.engine_threads);
     let runtime = tokio::runtime::Runtime::new().context("cannot start the async runtime")?;
     runtime.block_on(async {

@@ -8,13 +8,18 @@
 
 pub mod evaluate;
 pub mod gridworld;
+// Their hot loops index without bounds checks, each index proven in range where it is used.
+#[allow(unsafe_code)]
 pub mod mountain_car;
+#[allow(unsafe_code)]
 pub mod qlearning;
 pub mod shaping;
 pub mod task;
+pub mod trial;
 
 pub use evaluate::{score, test_set_performance, Checkpoint, TestPerformance};
 pub use task::{Env, Task};
+pub use trial::simulate_trial;
 
 use crate::space::SpecError;
 

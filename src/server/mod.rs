@@ -1,7 +1,8 @@
 //! The HTTP service: shared state, one router per resource, and the serve loop.
 
 mod auth;
-pub mod compute;
+pub(crate) mod compute;
+mod credentials;
 mod dashboard;
 mod domain;
 mod engines;
@@ -13,7 +14,8 @@ mod metrics;
 mod model;
 mod observations;
 mod observe;
-pub mod openapi;
+pub(crate) mod openapi;
+mod request_id;
 mod serve;
 mod studies;
 mod suggest;
@@ -22,18 +24,15 @@ mod trials;
 use std::collections::HashMap;
 use std::future::Future;
 use std::ops::Deref;
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, RwLock};
 use std::time::Duration;
 
-use axum::extract::Request;
 use axum::response::IntoResponse;
 use axum::Router;
 use tokio::net::TcpListener;
 use tower_http::catch_panic::CatchPanicLayer;
-use tower_http::trace::TraceLayer;
 
-pub use error::{AppError, ErrorBody};
+use error::AppError;
 
 use domain::StudyName;
 use engines::Engines;
@@ -73,7 +72,7 @@ impl App {
             engines: Engines::default(),
             metrics: Metrics::default(),
             inflight: InFlight::default(),
-            token: token.map(auth::digest),
+            token: token.map(credentials::digest),
         }))
     }
 
@@ -125,6 +124,7 @@ pub fn router(app: App) -> Router {
         .merge(observations::router())
         .merge(model::router())
         .merge(health::router())
+        .merge(openapi::router())
         .fallback(error::no_route)
         .method_not_allowed_fallback(error::wrong_method)
         .layer(axum::middleware::from_fn_with_state(
@@ -132,36 +132,15 @@ pub fn router(app: App) -> Router {
             auth::require_token,
         ))
         // A bug in a handler answers 500 in JSON instead of dropping the connection.
+        // The panic hook has already written where and why.
         .layer(CatchPanicLayer::custom(|_| {
-            AppError::internal("the server hit a bug answering this request; it is logged")
-                .into_response()
+            AppError::internal("a handler panicked").into_response()
         }))
         .layer(axum::middleware::from_fn_with_state(
             app.clone(),
             metrics::track,
         ))
-        .layer(
-            TraceLayer::new_for_http()
-                .make_span_with(|request: &Request| {
-                    // Numbers the requests of this process, so a log line finds its request.
-                    static NEXT_ID: AtomicU64 = AtomicU64::new(1);
-                    tracing::info_span!(
-                        "request",
-                        id = NEXT_ID.fetch_add(1, Ordering::Relaxed),
-                        method = %request.method(),
-                        path = %request.uri().path(),
-                    )
-                })
-                .on_response(
-                    |response: &axum::response::Response, latency: Duration, _: &tracing::Span| {
-                        tracing::info!(
-                            status = response.status().as_u16(),
-                            latency_ms = latency.as_secs_f64() * 1e3,
-                            "answered"
-                        );
-                    },
-                ),
-        )
+        .layer(axum::middleware::from_fn(request_id::track))
         .with_state(app)
 }
 

@@ -224,6 +224,7 @@ impl Drop for Running {
     }
 }
 
+#[allow(unsafe_code)]
 fn signal_group(pgid: libc::pid_t, signal: libc::c_int) {
     // SAFETY: killpg only sends a signal; ESRCH (the group is gone) is the expected failure.
     unsafe {
@@ -234,6 +235,7 @@ fn signal_group(pgid: libc::pid_t, signal: libc::c_int) {
 /// If the worker dies without a chance to clean up (SIGKILL, the OOM killer), the kernel
 /// kills the command too. Its descendants are beyond this; a cgroup (Slurm, Kubernetes) is not.
 #[cfg(target_os = "linux")]
+#[allow(unsafe_code)]
 fn die_with_parent(cmd: &mut Command) {
     let parent = std::process::id() as libc::pid_t;
     // SAFETY: between fork and exec only async-signal-safe calls (prctl, getppid) are made,

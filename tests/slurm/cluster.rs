@@ -41,6 +41,7 @@ struct Daemon {
 }
 
 impl Drop for Daemon {
+    #[allow(unsafe_code)]
     fn drop(&mut self) {
         let pid = self.child.id() as libc::pid_t;
         // SAFETY: a signal to our own child, which we have not reaped yet.
@@ -114,6 +115,7 @@ fn wait_for(what: &str, mut ready: impl FnMut() -> bool, logs: &[&Path]) -> Resu
 
 impl Cluster {
     /// Why Slurm cannot run here, if it cannot: not root, or a program missing.
+    #[allow(unsafe_code)]
     pub fn unavailable() -> Option<String> {
         // SAFETY: geteuid has no preconditions.
         if unsafe { libc::geteuid() } != 0 {
