@@ -11,7 +11,8 @@ pub const GRID_W2: f64 = 10.0;
 /// MC potential: Φ_j(x) = MC_W1 · exp(−(x − θ_j)² / MC_W2).
 pub const MC_W1: f64 = 500.0;
 pub const MC_W2: f64 = 4.0;
-/// MC shaping keeps going for this many steps after the last subgoal is reached.
+/// MC shaping is off for the rest of a training run once it has taken this many steps with
+/// every subgoal reached.
 pub const MC_SWITCH_OFF: u32 = 30;
 
 /// Grid potential of a subgoal at (row, col) for a cell at (row, col).
@@ -80,36 +81,51 @@ pub fn mc_reached(subgoal: f64, x: f64, x2: f64) -> bool {
     x.min(x2) <= subgoal && subgoal <= x.max(x2)
 }
 
-/// The MC augmented state beyond (x, v): subgoals reached, and the steps since the last one.
+/// The MC shaping state of one training run: the subgoals reached in this episode (part of
+/// the agent's state) and the run-wide switch-off counter (DESIGN §5, as the authors' code
+/// does it): training steps taken while every subgoal was reached, summed over all episodes
+/// and never reset, so once [`MC_SWITCH_OFF`] such steps have been taken the shaping is off
+/// for the rest of the run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct McProgress {
+pub struct McShaping {
     pub reached: usize,
-    pub since_last: u32,
+    pub steps_all_reached: u32,
 }
 
-impl McProgress {
-    /// Shaping reward of the move x → x2 (γ = 1 on MC), advancing the progress. While subgoals
-    /// remain, subgoal i = `reached` shapes the step that reaches it; after the last one its
-    /// potential keeps shaping for [`MC_SWITCH_OFF`] steps, then the shaping stops.
+impl McShaping {
+    /// Shaping reward of the move x → x2 (γ = 1 on MC), advancing the state. While subgoals
+    /// remain, subgoal i = `reached` shapes the step that reaches it; once all are reached the
+    /// last one's potential keeps shaping until the run has taken [`MC_SWITCH_OFF`] steps
+    /// with all reached. Subgoals still count as reached after the switch-off: the count is
+    /// the agent's state, not only the shaping's.
     pub fn step(&mut self, subgoals: &[f64], x: f64, x2: f64) -> f64 {
         let k = subgoals.len();
-        if k == 0 {
-            return 0.0;
-        }
         if self.reached < k {
             let sg = subgoals[self.reached];
-            let r = mc_potential(sg, x2) - mc_potential(sg, x);
             if mc_reached(sg, x, x2) {
                 self.reached += 1;
             }
-            r
-        } else if self.since_last < MC_SWITCH_OFF {
-            self.since_last += 1;
+            if self.is_off() {
+                return 0.0;
+            }
+            mc_potential(sg, x2) - mc_potential(sg, x)
+        } else if k > 0 && !self.is_off() {
+            self.steps_all_reached += 1;
             let sg = subgoals[k - 1];
             mc_potential(sg, x2) - mc_potential(sg, x)
         } else {
             0.0
         }
+    }
+
+    /// A new episode starts with no subgoal reached; the switch-off counter carries on.
+    pub fn new_episode(&mut self) {
+        self.reached = 0;
+    }
+
+    /// Whether the shaping is off for the rest of the run.
+    pub fn is_off(&self) -> bool {
+        self.steps_all_reached >= MC_SWITCH_OFF
     }
 }
 
@@ -219,7 +235,7 @@ mod tests {
     #[test]
     fn mc_shaping_switches_off_30_steps_after_the_last_subgoal() {
         let sg = [-0.5, -0.3];
-        let mut p = McProgress::default();
+        let mut p = McShaping::default();
         // Move from -0.6 to -0.45: passes -0.5 (subgoal 1), shaped by Φ_1.
         let r = p.step(&sg, -0.6, -0.45);
         assert!((r - (mc_potential(-0.5, -0.45) - mc_potential(-0.5, -0.6))).abs() < 1e-12);
@@ -237,6 +253,40 @@ mod tests {
             }
         }
         assert_eq!(shaped, 30);
-        assert_eq!(McProgress::default().step(&[], -0.5, -0.4), 0.0);
+        assert_eq!(McShaping::default().step(&[], -0.5, -0.4), 0.0);
+    }
+
+    /// The 30 steps are counted over the whole run: 20 in one episode and 10 in the next
+    /// switch the shaping off, and later episodes are not shaped at all, before their
+    /// subgoals either. (A counter reset with each episode would shape episodes 2 and 3.)
+    #[test]
+    fn mc_switch_off_is_run_wide() {
+        let sg = [-0.5, -0.3];
+        let reach_both = |p: &mut McShaping| -> Vec<f64> {
+            vec![p.step(&sg, -0.6, -0.45), p.step(&sg, -0.45, -0.3)]
+        };
+        let tail = |p: &mut McShaping, n: usize| -> usize {
+            (0..n).filter(|_| p.step(&sg, -0.3, -0.2) != 0.0).count()
+        };
+        let mut p = McShaping::default();
+        assert!(reach_both(&mut p).iter().all(|&r| r != 0.0));
+        assert_eq!(tail(&mut p, 20), 20);
+        p.new_episode();
+        assert_eq!(p.reached, 0);
+        assert!(reach_both(&mut p).iter().all(|&r| r != 0.0));
+        assert_eq!(p.reached, 2);
+        assert_eq!(tail(&mut p, 25), 10, "the run has 10 shaped steps left");
+        assert!(p.is_off());
+        p.new_episode();
+        assert_eq!(
+            reach_both(&mut p),
+            [0.0, 0.0],
+            "off before the subgoals too"
+        );
+        assert_eq!(
+            p.reached, 2,
+            "the count still advances after the switch-off"
+        );
+        assert_eq!(tail(&mut p, 5), 0);
     }
 }
