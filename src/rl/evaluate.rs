@@ -75,6 +75,21 @@ pub fn test_set_performance(
     envs: &[Env],
     seed: u64,
 ) -> Result<TestPerformance, RlError> {
+    let curve = test_set_curve(task, theta, envs, &[task.tau_max()], seed)?;
+    Ok(curve[0])
+}
+
+/// [`test_set_performance`] at each of `budgets` along the same training runs (a learning
+/// curve: Table 1's rows). Each point is what a run stopped there would give, so the point at
+/// τ_max is [`test_set_performance`] exactly.
+pub fn test_set_curve(
+    task: Task,
+    theta: Option<&[f64]>,
+    envs: &[Env],
+    budgets: &[u64],
+    seed: u64,
+) -> Result<Vec<TestPerformance>, RlError> {
+    check_budgets(budgets)?;
     if envs.is_empty() {
         return Err(RlError::EmptyTestSet);
     }
@@ -83,15 +98,14 @@ pub fn test_set_performance(
         .map(|env| Runner::new(task, env, theta))
         .collect::<Result<Vec<_>, _>>()?;
     let jobs: Vec<(&Runner, u64)> = runners.iter().zip(0..).collect();
-    let steps: Vec<f64> = run_all(&jobs, &[task.tau_max()], seed)
-        .into_iter()
-        .map(|s| s[0])
-        .collect();
+    let steps = run_all(&jobs, budgets, seed);
     let n = steps.len() as f64;
-    Ok(TestPerformance {
-        steps_mean: steps.iter().sum::<f64>() / n,
-        log_steps_mean: steps.iter().map(|s| s.ln()).sum::<f64>() / n,
-    })
+    Ok((0..budgets.len())
+        .map(|b| TestPerformance {
+            steps_mean: steps.iter().map(|s| s[b]).sum::<f64>() / n,
+            log_steps_mean: steps.iter().map(|s| s[b].ln()).sum::<f64>() / n,
+        })
+        .collect())
 }
 
 fn check_budgets(budgets: &[u64]) -> Result<(), RlError> {
@@ -447,6 +461,26 @@ mod tests {
             test_set_performance(Task::Gw10, None, &[], 0),
             Err(RlError::EmptyTestSet)
         ));
+    }
+
+    #[test]
+    fn test_set_curve_points_equal_runs_stopped_there() {
+        let envs = [gw10(), Task::Gw10.grid_env(3, 0.015).unwrap()];
+        let theta = [1.0, 8.0, 7.0, 3.0];
+        let budgets: Vec<u64> = (1..=10).map(|k| 100 * k).collect();
+        let curve = test_set_curve(Task::Gw10, Some(&theta), &envs, &budgets, 3).unwrap();
+        assert_eq!(curve.len(), 10);
+        for (b, &tau) in budgets.iter().enumerate() {
+            let alone = test_set_curve(Task::Gw10, Some(&theta), &envs, &[tau], 3).unwrap();
+            assert_eq!(alone[0], curve[b], "at {tau}");
+        }
+        let last = test_set_performance(Task::Gw10, Some(&theta), &envs, 3).unwrap();
+        assert_eq!(curve[9], last);
+        assert!(curve[0].steps_mean > curve[9].steps_mean, "{curve:?}");
+        assert_eq!(
+            test_set_curve(Task::Gw10, None, &envs, &[5, 5], 3),
+            Err(RlError::BadBudgets)
+        );
     }
 
     #[test]

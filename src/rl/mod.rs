@@ -13,7 +13,7 @@ pub mod qlearning;
 pub mod shaping;
 pub mod task;
 
-pub use evaluate::{score, test_set_performance, Checkpoint, TestPerformance};
+pub use evaluate::{score, test_set_curve, test_set_performance, Checkpoint, TestPerformance};
 pub use task::{Env, Task};
 
 use crate::space::SpecError;
