@@ -132,6 +132,58 @@ fn quick_gw10_writes_consistent_curves_table_and_plots() {
         assert_eq!(steps, steps_at[&(r[1].clone(), BUDGET.to_string())]);
     }
 
+    // Table 1 as a learning curve: each final recommendation at every τ_max/10 = 100
+    // training interactions, its last checkpoint the table's ratio.
+    let (header, curve) = read_csv(&out.join("table1_curve.csv"));
+    assert_eq!(
+        header,
+        [
+            "task",
+            "algorithm",
+            "tau",
+            "seeds",
+            "steps_mean",
+            "plain_steps_mean",
+            "ratio_mean",
+            "ratio_se"
+        ]
+    );
+    for a in ["besd", "ei", "lcb", "hyperband"] {
+        let mine: Vec<&Vec<String>> = curve
+            .iter()
+            .filter(|r| r[0] == "gw10" && r[1] == a)
+            .collect();
+        assert_eq!(mine.len(), 10, "{a}");
+        for (k, r) in mine.iter().enumerate() {
+            assert_eq!(r[2], (100 * (k + 1)).to_string(), "{a}");
+            assert_eq!(r[3], "1");
+            let steps: f64 = r[4].parse().unwrap();
+            let plain_k: f64 = r[5].parse().unwrap();
+            let ratio: f64 = r[6].parse().unwrap();
+            assert!((1.0..=500.0).contains(&steps) && (1.0..=500.0).contains(&plain_k));
+            assert!((ratio - steps / plain_k).abs() < 1e-12, "{r:?}");
+            assert_eq!(r[7], "0", "one seed: no standard error");
+        }
+        let last = mine[9];
+        let row = table.iter().find(|r| r[1] == a).unwrap();
+        assert_eq!(last[4], row[4], "{a}: the curve ends at the table's steps");
+        assert_eq!(
+            last[6].parse::<f64>().unwrap(),
+            row[5].parse::<f64>().unwrap()
+        );
+        assert_eq!(last[5].parse::<f64>().unwrap(), plain);
+    }
+    assert_eq!(curve.len(), 40, "no row for the plain agent itself");
+    let svg = std::fs::read_to_string(out.join("gw10_table1.svg")).unwrap();
+    for label in [
+        "BESD",
+        "Hyperband",
+        "QL (no subgoals) = 1",
+        "training interactions",
+    ] {
+        assert!(svg.contains(label), "{label}");
+    }
+
     let svg = std::fs::read_to_string(out.join("gw10.svg")).unwrap();
     for label in [
         "BESD",

@@ -20,7 +20,7 @@ pub struct Args {
     /// Runs (seeds 0..M) per algorithm and task [default: 10, or 2 with --quick].
     #[arg(long)]
     seeds: Option<u64>,
-    /// Directory for curves.csv, table1.csv and the plots.
+    /// Directory for curves.csv, table1.csv, table1_curve.csv and the plots.
     #[arg(long, default_value = "experiment")]
     out: PathBuf,
     /// A reduced run (a tenth of the iterations, a small test set): a smoke test.
@@ -173,11 +173,13 @@ fn report(config: &Config, summary: &Summary, seconds: f64) {
     }
     let t = &summary.timings;
     println!(
-        "{} runs in {:.1} s, {} designs scored on the test sets in {:.1} s, outputs in {:.1} s; {:.1} s in all",
+        "{} runs in {:.1} s, {} designs scored on the test sets in {:.1} s, {} Table 1 curves in {:.1} s, outputs in {:.1} s; {:.1} s in all",
         t.runs_made,
         t.runs.as_secs_f64(),
         t.evaluated,
         t.evaluation.as_secs_f64(),
+        t.curved,
+        t.curves.as_secs_f64(),
         t.outputs.as_secs_f64(),
         seconds
     );

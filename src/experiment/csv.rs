@@ -1,16 +1,19 @@
-//! `curves.csv` and `table1.csv`. No field can hold a comma or a quote (θ's coordinates are
+//! `curves.csv`, `table1.csv` and `table1_curve.csv`. No field can hold a comma or a quote (θ's coordinates are
 //! joined by `;`, an absent θ is empty), so no quoting is ever needed. Numbers are written in
 //! Rust's shortest round-trip form, so the files are exact and identical between runs.
 
 use std::fmt::Write as _;
 use std::path::Path;
 
+use super::table1_curve::CheckpointRow;
 use super::{Algorithm, ExperimentError};
 use crate::rl::Task;
 
 pub const CURVES_HEADER: &str =
     "task,algorithm,seed,iteration,cumulative_cost,theta,test_steps_mean,test_log_steps_mean";
 pub const TABLE_HEADER: &str = "task,algorithm,seed,theta,test_steps_mean,ratio";
+pub const TABLE1_CURVE_HEADER: &str =
+    "task,algorithm,tau,seeds,steps_mean,plain_steps_mean,ratio_mean,ratio_se";
 
 /// One recommendation of one run at one point of the cost grid, scored on the test set.
 #[derive(Debug, Clone, PartialEq)]
@@ -158,6 +161,27 @@ pub fn write_table(path: &Path, rows: &[TableRow]) -> Result<(), ExperimentError
             format_theta(r.theta.as_deref()),
             r.test_steps_mean,
             r.ratio
+        )
+        .expect("writing to a String");
+    }
+    std::fs::write(path, text).map_err(|e| ExperimentError::io(path, e))
+}
+
+pub fn write_table1_curve(path: &Path, rows: &[CheckpointRow]) -> Result<(), ExperimentError> {
+    let mut text = String::from(TABLE1_CURVE_HEADER);
+    text.push('\n');
+    for r in rows {
+        writeln!(
+            text,
+            "{},{},{},{},{},{},{},{}",
+            r.task,
+            r.algorithm,
+            r.tau,
+            r.seeds,
+            r.steps_mean,
+            r.plain_steps_mean,
+            r.ratio_mean,
+            r.ratio_se
         )
         .expect("writing to a String");
     }

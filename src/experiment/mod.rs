@@ -7,12 +7,15 @@
 //! - [`runner`]: one optimisation run through the [`crate::engine::Engine`], in process or
 //!   through the HTTP server with local worker processes;
 //! - [`testset`]: the fixed test environments and the θ → score cache;
-//! - [`csv`] and [`plot`]: the outputs.
+//! - [`table1_curve`]: Table 1 as a learning curve of each run's final recommendation;
+//! - [`csv`], [`plot`] and [`table1_plot`]: the outputs.
 
 pub mod csv;
 pub mod plan;
 pub mod plot;
 pub mod runner;
+pub mod table1_curve;
+pub mod table1_plot;
 pub mod testset;
 
 use std::collections::HashSet;
@@ -151,6 +154,7 @@ pub struct Summary {
     pub runs: Vec<Run>,
     pub curves: Vec<CurveRow>,
     pub table: Vec<TableRow>,
+    pub table1_curve: Vec<table1_curve::CheckpointRow>,
     pub files: Vec<PathBuf>,
     pub timings: Timings,
 }
@@ -159,9 +163,13 @@ pub struct Summary {
 pub struct Timings {
     pub runs: Duration,
     pub evaluation: Duration,
+    /// Table 1's learning curves (final recommendations and the plain agent retrained).
+    pub curves: Duration,
     pub outputs: Duration,
     /// Distinct designs scored on a test set, over all tasks.
     pub evaluated: usize,
+    /// Distinct designs whose Table 1 curve was computed, over all tasks.
+    pub curved: usize,
     pub runs_made: usize,
 }
 
@@ -263,15 +271,41 @@ pub fn run(config: &Config, progress: bool) -> Result<Summary, ExperimentError> 
     timings.evaluation = start.elapsed();
     timings.evaluated = done.into_inner();
 
+    // Table 1's curves: every run's final recommendation once, and the plain agent.
+    let start = Instant::now();
+    let mut finals: Vec<(Task, Option<Vec<f64>>)> = plans.iter().map(|p| (p.task, None)).collect();
+    let mut seen = HashSet::new();
+    for r in &runs {
+        if let Some(last) = r.points.last() {
+            if seen.insert((r.task, testset::key(&last.theta))) {
+                finals.push((r.task, Some(last.theta.clone())));
+            }
+        }
+    }
+    let curve_bar = bars.bar(finals.len(), "Table 1 curves");
+    finals
+        .par_iter()
+        .map(|(task, theta)| {
+            evaluator(*task).curve(theta.as_deref())?;
+            curve_bar.inc(1);
+            Ok(())
+        })
+        .collect::<Result<Vec<()>, ExperimentError>>()?;
+    curve_bar.finish_and_clear();
+    timings.curves = start.elapsed();
+    timings.curved = finals.len();
+
     let start = Instant::now();
     let mut curves = Vec::new();
     let mut table = Vec::new();
+    let mut table1 = Vec::new();
     for plan in &plans {
         let ev = evaluator(plan.task);
         let plain = ev.score(None)?;
         let task_runs: Vec<&Run> = runs.iter().filter(|r| r.task == plan.task).collect();
         curves.extend(curve_rows(plan, &task_runs, ev, plain, config)?);
         table.extend(table_rows(plan, &task_runs, ev, plain, config)?);
+        table1.extend(table1_curve::rows(plan.task, &task_runs, ev)?);
     }
     curves.sort_by_key(CurveRow::order_key);
     table.sort_by_key(TableRow::order_key);
@@ -283,11 +317,20 @@ pub fn run(config: &Config, progress: bool) -> Result<Summary, ExperimentError> 
     let path = config.out.join("table1.csv");
     csv::write_table(&path, &table)?;
     files.push(path);
+    let path = config.out.join("table1_curve.csv");
+    csv::write_table1_curve(&path, &table1)?;
+    files.push(path);
     for plan in &plans {
         let figure = plot::Figure::from_rows(plan, &curves);
         for ext in ["svg", "png"] {
             let path = config.out.join(format!("{}.{ext}", plan.task));
             figure.render(&path)?;
+            files.push(path);
+        }
+        let figure = table1_plot::Table1Figure::new(plan.task, &table1);
+        for ext in ["svg", "png"] {
+            let path = config.out.join(format!("{}_table1.{ext}", plan.task));
+            plot::render(&figure, &path)?;
             files.push(path);
         }
     }
@@ -296,6 +339,7 @@ pub fn run(config: &Config, progress: bool) -> Result<Summary, ExperimentError> 
         runs,
         curves,
         table,
+        table1_curve: table1,
         files,
         timings,
     })

@@ -10,6 +10,7 @@ use plotters::prelude::*;
 
 use super::csv::CurveRow;
 use super::plan::Plan;
+use super::table1_curve::mean_se;
 use super::{Algorithm, ExperimentError};
 use crate::pictures::{font_ready, short};
 use crate::rl::Task;
@@ -26,13 +27,8 @@ pub struct Band {
 
 /// Mean and 2·SE of a sample (SE from the n − 1 sample variance).
 pub fn mean_band(values: &[f64]) -> (f64, f64) {
-    let n = values.len() as f64;
-    let mean = values.iter().sum::<f64>() / n;
-    if values.len() < 2 {
-        return (mean, 0.0);
-    }
-    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
-    (mean, 2.0 * (var / n).sqrt())
+    let (mean, se) = mean_se(values);
+    (mean, 2.0 * se)
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -93,25 +89,7 @@ impl Figure {
 
     /// Writes the figure as SVG or PNG, by the path's extension.
     pub fn render(&self, path: &Path) -> Result<(), ExperimentError> {
-        let fail = |message: String| ExperimentError::Plot {
-            path: path.to_path_buf(),
-            message,
-        };
-        font_ready().map_err(fail)?;
-        const SIZE: (u32, u32) = (900, 560);
-        match path.extension().and_then(|e| e.to_str()) {
-            Some("svg") => {
-                let root = SVGBackend::new(path, SIZE).into_drawing_area();
-                self.draw(&root).map_err(fail)?;
-                root.present().map_err(|e| fail(e.to_string()))
-            }
-            Some("png") => {
-                let root = BitMapBackend::new(path, SIZE).into_drawing_area();
-                self.draw(&root).map_err(fail)?;
-                root.present().map_err(|e| fail(e.to_string()))
-            }
-            _ => Err(fail("the file must end in .svg or .png".into())),
-        }
+        render(self, path)
     }
 
     fn y_range(&self) -> (f64, f64) {
@@ -132,7 +110,9 @@ impl Figure {
         // Head room above the data for the legend.
         ((lo - pad).max(0.0), hi + 4.0 * pad)
     }
+}
 
+impl Draw for Figure {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
         let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
         root.fill(&WHITE).map_err(err)?;
@@ -220,7 +200,35 @@ impl Figure {
     }
 }
 
-fn label(a: Algorithm) -> &'static str {
+/// A figure that draws itself on any plotters backend.
+pub trait Draw {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String>;
+}
+
+/// Writes `figure` as SVG or PNG, by the path's extension.
+pub fn render(figure: &impl Draw, path: &Path) -> Result<(), ExperimentError> {
+    let fail = |message: String| ExperimentError::Plot {
+        path: path.to_path_buf(),
+        message,
+    };
+    font_ready().map_err(fail)?;
+    const SIZE: (u32, u32) = (900, 560);
+    match path.extension().and_then(|e| e.to_str()) {
+        Some("svg") => {
+            let root = SVGBackend::new(path, SIZE).into_drawing_area();
+            figure.draw(&root).map_err(fail)?;
+            root.present().map_err(|e| fail(e.to_string()))
+        }
+        Some("png") => {
+            let root = BitMapBackend::new(path, SIZE).into_drawing_area();
+            figure.draw(&root).map_err(fail)?;
+            root.present().map_err(|e| fail(e.to_string()))
+        }
+        _ => Err(fail("the file must end in .svg or .png".into())),
+    }
+}
+
+pub fn label(a: Algorithm) -> &'static str {
     match a {
         Algorithm::Besd => "BESD",
         Algorithm::Ei => "EI",
@@ -230,7 +238,7 @@ fn label(a: Algorithm) -> &'static str {
     }
 }
 
-fn colour(a: Algorithm) -> RGBColor {
+pub fn colour(a: Algorithm) -> RGBColor {
     match a {
         Algorithm::Besd => RGBColor(214, 39, 40),
         Algorithm::Ei => RGBColor(31, 119, 180),

@@ -10,6 +10,7 @@
 use std::collections::HashMap;
 use std::sync::Mutex;
 
+use super::table1_curve;
 use crate::rl::{self, Env, RlError, Task, TestPerformance};
 
 /// The seed of the test set's agents; fixed, so scores are comparable across runs.
@@ -66,12 +67,15 @@ pub fn key(theta: &[f64]) -> Vec<u64> {
     theta.iter().map(|x| x.to_bits()).collect()
 }
 
+type Cache<T> = Mutex<HashMap<Option<Vec<u64>>, T>>;
+
 /// Scores designs of one task on its test set, each distinct design once.
 #[derive(Debug)]
 pub struct Evaluator {
     task: Task,
     envs: Vec<Env>,
-    cache: Mutex<HashMap<Option<Vec<u64>>, TestPerformance>>,
+    cache: Cache<TestPerformance>,
+    curves: Cache<Vec<TestPerformance>>,
 }
 
 impl Evaluator {
@@ -80,6 +84,7 @@ impl Evaluator {
             task,
             envs,
             cache: Mutex::default(),
+            curves: Mutex::default(),
         }
     }
 
@@ -101,6 +106,20 @@ impl Evaluator {
         let p = rl::test_set_performance(self.task, theta, &self.envs, TEST_SEED)?;
         self.cache.lock().expect("cache lock").insert(k, p);
         Ok(p)
+    }
+
+    /// The test-set performance of θ at each of Table 1's checkpoints
+    /// ([`table1_curve::checkpoints`]), computed on first request; its last point is
+    /// [`Evaluator::score`] exactly.
+    pub fn curve(&self, theta: Option<&[f64]>) -> Result<Vec<TestPerformance>, RlError> {
+        let k = theta.map(key);
+        if let Some(c) = self.curves.lock().expect("cache lock").get(&k) {
+            return Ok(c.clone());
+        }
+        let budgets = table1_curve::checkpoints(self.task);
+        let c = rl::test_set_curve(self.task, theta, &self.envs, &budgets, TEST_SEED)?;
+        self.curves.lock().expect("cache lock").insert(k, c.clone());
+        Ok(c)
     }
 
     /// Distinct designs scored so far.
@@ -170,5 +189,16 @@ mod tests {
         ev.score(Some(&[8.0, 7.0, 8.0, 1.0 + 1e-9])).unwrap();
         assert_eq!(ev.scored(), 3);
         assert!(ev.score(Some(&[1.0])).is_err());
+    }
+
+    #[test]
+    fn curves_end_at_the_score_and_are_cached() {
+        let ev = Evaluator::new(Task::Gw10, test_set(Task::Gw10, true));
+        let theta = [8.0, 7.0, 8.0, 1.0];
+        let c = ev.curve(Some(&theta)).unwrap();
+        assert_eq!(c.len(), 10);
+        assert_eq!(c[9], ev.score(Some(&theta)).unwrap());
+        assert_eq!(ev.curve(Some(&theta)).unwrap(), c);
+        assert_eq!(ev.curve(None).unwrap()[9], ev.score(None).unwrap());
     }
 }
