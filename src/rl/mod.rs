@@ -17,7 +17,7 @@ pub mod shaping;
 pub mod task;
 pub mod trial;
 
-pub use evaluate::{score, test_set_performance, Checkpoint, TestPerformance};
+pub use evaluate::{score, test_set_curve, test_set_performance, Checkpoint, TestPerformance};
 pub use task::{Env, Task};
 pub use trial::simulate_trial;
 
