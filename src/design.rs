@@ -6,8 +6,10 @@
 //! a design does not change with the version of `rand`: a restarted or upgraded server that
 //! recomputes design point i gets the point it handed out before.
 
-use rand::{RngCore, SeedableRng};
+use rand::RngCore;
 use rand_xoshiro::Xoshiro256PlusPlus;
+
+use crate::seed;
 
 /// `n` points of a Latin hypercube in the box `[lows, highs]`: each coordinate's interval is cut
 /// into `n` equal strata and each stratum holds exactly one point, placed uniformly inside it;
@@ -102,17 +104,10 @@ impl SpaceFilling {
     }
 }
 
-/// A generator for stream `stream` of `seed`: both are hashed (SplitMix64's finaliser) so that
+/// A generator for stream `stream` of `seed`: both are hashed (see `crate::seed`) so that
 /// nearby seeds and streams give unrelated sequences.
 pub fn seeded(seed: u64, stream: u64) -> Xoshiro256PlusPlus {
-    Xoshiro256PlusPlus::seed_from_u64(splitmix(splitmix(seed) ^ stream))
-}
-
-fn splitmix(x: u64) -> u64 {
-    let mut z = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
+    seed::generator(seed::chain(0, &[seed, stream]))
 }
 
 /// Uniform on [0, 1) with 53 random bits.

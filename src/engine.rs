@@ -18,7 +18,6 @@
 
 use std::collections::BTreeMap;
 
-use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -34,6 +33,7 @@ use crate::gp::hyper::{self, FitData, Priors};
 use crate::gp::kernel::{normalised_s, Hyper, Kernel};
 use crate::gp::posterior::Posterior;
 use crate::optimize::{maximize_screened, minimize, Settings as OptSettings};
+use crate::seed::{engine_stream, Purpose};
 use crate::space::{SpecError, Strategy, StudySpec};
 
 /// One row of the history Hⁿ, in the user's units.
@@ -340,12 +340,10 @@ impl Engine {
             }
             self.add_fantasy(&mut post, &model, &t.theta, t.tau);
         }
-        let mut rng = seeded(&[
-            self.spec.seed,
-            self.obs.len() as u64,
-            trials.len() as u64,
-            PURPOSE_SUGGEST,
-        ]);
+        let mut rng = engine_stream(
+            Purpose::Suggest,
+            &[self.spec.seed, self.obs.len() as u64, trials.len() as u64],
+        );
         let mut out = Vec::with_capacity(count);
         for _ in 0..count {
             let (theta, tau, value) = match self.spec.strategy {
@@ -571,7 +569,8 @@ impl Engine {
         match self.spec.strategy {
             Strategy::Besd => {
                 let model = self.model_now()?.clone();
-                let mut rng = seeded(&[self.spec.seed, self.obs.len() as u64, PURPOSE_RECOMMEND]);
+                let mut rng =
+                    engine_stream(Purpose::Recommend, &[self.spec.seed, self.obs.len() as u64]);
                 let theta = self.recommended_theta(&model.post, &mut rng);
                 let (mean, var) = model.post.mean_var(&theta, tau_max);
                 Ok(RecommendedDesign {
@@ -631,7 +630,7 @@ impl Engine {
             }
         }
         let model = self.model_now()?.clone();
-        let mut rng = seeded(&[self.spec.seed, n as u64, PURPOSE_GAIN]);
+        let mut rng = engine_stream(Purpose::Gain, &[self.spec.seed, n as u64]);
         let (_, _, g) = self.best_besd(&model.post, &model, &mut rng);
         self.gain = Some((n, g));
         Ok(g)
@@ -834,7 +833,10 @@ impl Engine {
         let (prime, own) = match discretization {
             Some(ds) => (ds.to_vec(), false),
             None => {
-                let mut rng = seeded(&[self.spec.seed, self.obs.len() as u64, PURPOSE_ACQ]);
+                let mut rng = engine_stream(
+                    Purpose::Acquisition,
+                    &[self.spec.seed, self.obs.len() as u64],
+                );
                 (self.theta_prime(post, &mut rng), true)
             }
         };
@@ -961,7 +963,7 @@ impl Engine {
             idx.to_vec()
         };
         let data = self.fit_data(&sub);
-        let mut rng = seeded(&[self.spec.seed, t as u64, PURPOSE_FIT]);
+        let mut rng = engine_stream(Purpose::Fit, &[self.spec.seed, t as u64]);
         let widths = self.widths();
         let tau_max = self.spec.space.tau_max() as f64;
         let jitter = BASE_JITTER * Priors::new(&data, &widths).signal_variance.mean;
@@ -1022,14 +1024,9 @@ const BASE_JITTER: f64 = 1e-8;
 pub const FIT_CAP: usize = 300;
 /// Random starts besides the prior centre; the two runs go in parallel on two cores.
 pub const FIT_RANDOM_STARTS: usize = 1;
-const PURPOSE_FIT: u64 = 0xF17;
 /// θs screened together (their solves share passes over the Cholesky factor).
 const SCREEN_BATCH: usize = 8;
 const SCREEN_FULL_UP_TO: usize = 500;
-const PURPOSE_SUGGEST: u64 = 0x5E6;
-const PURPOSE_RECOMMEND: u64 = 0x4EC;
-const PURPOSE_GAIN: u64 = 0x6A1;
-const PURPOSE_ACQ: u64 = 0xAC9;
 
 /// The largest refit threshold ≤ n (0 if none): 5, 10, 15, 20, then every 10 % growth.
 pub fn last_threshold(n: usize) -> usize {
@@ -1067,25 +1064,10 @@ fn design_point(spec: &StudySpec, k: usize) -> Vec<f64> {
     SpaceFilling::new(&sp.lows(), &sp.highs(), spec.initial_design, spec.seed).point(k)
 }
 
-/// A generator seeded from a few integers (study seed, n, suggestion index, purpose).
-pub(crate) fn seeded(parts: &[u64]) -> Xoshiro256PlusPlus {
-    let mut h: u64 = 0x9E37_79B9_7F4A_7C15;
-    for &p in parts {
-        h = splitmix(h ^ p);
-    }
-    Xoshiro256PlusPlus::seed_from_u64(h)
-}
-
-fn splitmix(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::seed::{chain, generator, GOLDEN};
     use crate::space::{Goal, Param, Space, Strategy};
     use rand::Rng;
 
@@ -1220,7 +1202,7 @@ mod tests {
     }
 
     fn feed(e: &mut Engine, n: usize, seed: u64) {
-        let mut rng = seeded(&[seed]);
+        let mut rng = generator(chain(GOLDEN, &[seed]));
         for i in 0..n {
             let theta = vec![rng.random::<f64>(), 2.0 * rng.random::<f64>()];
             let tau = [10, 30, 100][i % 3];

@@ -13,6 +13,7 @@ pub mod gp;
 pub mod optimize;
 pub mod pictures;
 pub mod rl;
+mod seed;
 pub mod server;
 pub mod space;
 pub mod store;

@@ -226,10 +226,7 @@ fn heartbeat_every(lease_seconds: u64) -> Duration {
 /// The seed of trial `trial` for a worker seeded `seed` (SplitMix64's finaliser: distinct
 /// pairs give unrelated streams).
 pub fn trial_seed(seed: u64, trial: i64) -> u64 {
-    let mut z = seed ^ (trial as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
+    crate::seed::finalise(seed ^ (trial as u64).wrapping_mul(crate::seed::GOLDEN))
 }
 
 /// Serves the study until `max_trials`, `max_cost` or `shutdown`.

@@ -75,18 +75,8 @@ pub fn reported_budgets(plan: &Plan, algorithm: Algorithm, tau: u64) -> Vec<u64>
 
 /// The seed of trial i of run seed s: the same for every algorithm.
 pub fn trial_seed(task: Task, seed: u64, trial: usize) -> u64 {
-    let mut h = 0x5EED_u64 ^ (task as u64).wrapping_mul(0xA24B_AED4_963E_E407);
-    for part in [seed, trial as u64] {
-        h = splitmix(h ^ part);
-    }
-    h
-}
-
-fn splitmix(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
+    let start = 0x5EED_u64 ^ (task as u64).wrapping_mul(0xA24B_AED4_963E_E407);
+    crate::seed::chain(start, &[seed, trial as u64])
 }
 
 /// The engine's recommendation; none while a model-based algorithm is still in its initial

@@ -7,7 +7,6 @@
 //! result is a function of the seed only, and replications can run on any number of threads
 //! (rayon; results are gathered in replication order) without changing a bit of it.
 
-use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -17,6 +16,7 @@ use super::mountain_car::{McAgent, McConfig, McParams};
 use super::qlearning::{GridAgent, GridParams, ALPHA0, N0};
 use super::shaping::GridShaping;
 use super::{Env, RlError, Task};
+use crate::seed::{rl_stream as stream, Purpose};
 
 /// The score of one observation at one budget.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -118,21 +118,8 @@ fn summarise(tau: u64, steps: &[f64]) -> Checkpoint {
     }
 }
 
-/// SplitMix64's finaliser: a bijective mix, so distinct inputs give distinct seeds.
-fn mix(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
-const TRAIN: u64 = 1;
-const EVAL: u64 = 2;
-
-/// The random stream for (seed, replication, purpose, detail).
-pub(crate) fn stream(seed: u64, rep: u64, purpose: u64, detail: u64) -> Xoshiro256PlusPlus {
-    Xoshiro256PlusPlus::seed_from_u64(mix(mix(mix(mix(seed) ^ rep) ^ purpose) ^ detail))
-}
+const TRAIN: Purpose = Purpose::Train;
+const EVAL: Purpose = Purpose::Evaluate;
 
 /// Grid replications trained together on one thread (see [`GridAgent::train_together`]).
 const LOCKSTEP: usize = 4;
