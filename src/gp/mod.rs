@@ -4,4 +4,5 @@
 mod block;
 pub mod hyper;
 pub mod kernel;
+mod packed;
 pub mod posterior;

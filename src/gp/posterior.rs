@@ -17,6 +17,7 @@
 
 use super::block::{self, BLOCK};
 use super::kernel::Kernel;
+use super::packed::PackedRows;
 use rayon::prelude::*;
 
 #[derive(Debug, Clone)]
@@ -30,7 +31,8 @@ pub struct Posterior {
     /// λ + v of each point, before the jitter floor.
     raw_noise: Vec<f64>,
     y: Vec<f64>,
-    chol: Vec<f64>,
+    /// L, shared with the posterior this one was cloned from (fantasies own only their rows).
+    chol: PackedRows,
     /// Rows 0..blocked of `chol` are complete blocks factored by the blocked algorithm.
     blocked: usize,
     /// β = L⁻¹ (y − m), extended by each append.
@@ -54,7 +56,7 @@ impl Posterior {
             taus: Vec::new(),
             raw_noise: Vec::new(),
             y: Vec::new(),
-            chol: Vec::new(),
+            chol: PackedRows::default(),
             blocked: 0,
             beta: Vec::new(),
             alpha: Vec::new(),
@@ -164,7 +166,7 @@ impl Posterior {
                     .k(self.theta(i), self.taus[i], self.theta(j), self.taus[j]);
             }
         }
-        if !block::factor_rows(&mut self.chol, s, &mut cross, &mut corner) {
+        if !block::factor_rows(&mut self.chol.contiguous(), s, &mut cross, &mut corner) {
             return false;
         }
         for i in s..s + k {
@@ -196,7 +198,7 @@ impl Posterior {
         let lii = diag.sqrt();
         let b = (self.y[i] - self.prior_mean - dot(&row, &self.beta)) / lii;
         row.push(lii);
-        self.chol.extend_from_slice(&row);
+        self.chol.push_row(&row);
         self.beta.push(b);
         true
     }
@@ -223,8 +225,7 @@ impl Posterior {
     }
 
     fn row(&self, i: usize) -> &[f64] {
-        let s = i * (i + 1) / 2;
-        &self.chol[s..s + i + 1]
+        self.chol.row(i)
     }
 
     /// b ← L⁻¹ b for the first b.len() rows.
@@ -577,7 +578,7 @@ mod tests {
     }
 
     fn bits(p: &Posterior) -> Vec<u64> {
-        (p.chol.iter().chain(&p.beta).chain(&p.alpha))
+        (p.chol.to_vec().iter().chain(&p.beta).chain(&p.alpha))
             .map(|x| x.to_bits())
             .chain([p.jitter.to_bits()])
             .collect()
@@ -601,7 +602,7 @@ mod tests {
                 .flat_map(|i| (0..=i).map(move |j| (i, j)))
                 .map(|(i, j)| l[(i, j)])
                 .collect();
-            assert!(max_rel(&rows.chol, &dense) < 1e-10);
+            assert!(max_rel(&rows.chol.to_vec(), &dense) < 1e-10);
             // Already factored: m rows; then k = n − m new ones in one call.
             for m in [
                 0,
@@ -616,9 +617,9 @@ mod tests {
                 p.extend(pts[..m].iter().cloned());
                 p.extend(pts[m..].iter().cloned());
                 assert_eq!(p.blocked, n / b * b, "n {n} m {m}");
-                let e = max_rel(&p.chol, &dense);
+                let e = max_rel(&p.chol.to_vec(), &dense);
                 assert!(e < 1e-10, "n {n} m {m}: factor off by {e:e}");
-                assert!(max_rel(&p.chol, &rows.chol) < 1e-10);
+                assert!(max_rel(&p.chol.to_vec(), &rows.chol.to_vec()) < 1e-10);
                 assert!(max_rel(&p.beta, &rows.beta) < 1e-10);
                 assert!(max_rel(&p.alpha, &rows.alpha) < 1e-10);
                 assert_eq!(p.jitter(), rows.jitter());
