@@ -1,0 +1,261 @@
+//! The acquisition criteria the search maximises: BESD's gain in score per unit cost (the
+//! knowledge gradient of `acquisition::kg` over Θ′, at every budget), and the single-fidelity
+//! baselines EI and LCB at τ_max. Each says how to score a batch of θs and how to differentiate
+//! at one budget; `search::maximise` does the rest for all three.
+
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+use super::model_cache::Model;
+use super::search::{maximise, Criterion};
+use super::strategies::Acquisition;
+use super::{Engine, EngineError};
+use crate::acquisition::besd::{Besd, Budget};
+use crate::acquisition::kg::Kg;
+use crate::acquisition::{ei, lcb};
+use crate::design::latin_hypercube;
+use crate::gp::posterior::Posterior;
+use crate::optimize::Settings as OptSettings;
+use crate::seed::{engine_stream, Purpose};
+
+/// BESD screens its setting up to this n, then fewer θs (see `screen_count`).
+const SCREEN_FULL_UP_TO: usize = 500;
+
+/// GiS(θ, τ) / cost(τ) over a fixed Θ′, one arm per budget.
+struct GainPerCost<'a> {
+    besd: Besd<'a>,
+    budgets: Vec<Budget>,
+    /// Lines of the knowledge gradient: Θ′ and the candidate's own θ.
+    lines: usize,
+}
+
+impl Criterion for GainPerCost<'_> {
+    type Scratch = Kg;
+
+    fn scratch(&self) -> Kg {
+        Kg::with_capacity(self.lines)
+    }
+
+    fn screen(&self, batch: &[Vec<f64>], kg: &mut Kg) -> Vec<Vec<f64>> {
+        self.besd
+            .gis_batch(batch, kg)
+            .into_iter()
+            .map(|g| {
+                g.iter()
+                    .zip(&self.budgets)
+                    .map(|(g, b)| g / b.cost)
+                    .collect()
+            })
+            .collect()
+    }
+
+    fn value_grad(&self, theta: &[f64], arm: usize, kg: &mut Kg) -> (f64, Vec<f64>) {
+        let cost = self.budgets[arm].cost;
+        let (g, grad) = self.besd.gis_grad(theta, arm, kg);
+        (g / cost, grad.into_iter().map(|d| d / cost).collect())
+    }
+
+    /// Each evaluation costs O(n²) and the screened starts are already good.
+    fn refine_settings(&self) -> OptSettings {
+        OptSettings {
+            max_iterations: 30,
+            ..OptSettings::default()
+        }
+    }
+}
+
+/// Expected improvement at τ_max over the incumbent `best` (signed frame).
+struct Ei<'a> {
+    post: &'a Posterior,
+    tau_max: f64,
+    sign: f64,
+    best: f64,
+}
+
+impl Criterion for Ei<'_> {
+    type Scratch = ();
+
+    fn scratch(&self) {}
+
+    fn screen(&self, batch: &[Vec<f64>], _: &mut ()) -> Vec<Vec<f64>> {
+        batch
+            .iter()
+            .map(|x| vec![ei::ei(self.post, x, self.tau_max, self.sign, self.best)])
+            .collect()
+    }
+
+    fn value_grad(&self, theta: &[f64], _: usize, _: &mut ()) -> (f64, Vec<f64>) {
+        ei::ei_grad(self.post, theta, self.tau_max, self.sign, self.best)
+    }
+}
+
+/// sign·μ + κσ at τ_max: the lower confidence bound, maximised in the signed frame.
+struct Lcb<'a> {
+    post: &'a Posterior,
+    tau_max: f64,
+    sign: f64,
+}
+
+impl Criterion for Lcb<'_> {
+    type Scratch = ();
+
+    fn scratch(&self) {}
+
+    fn screen(&self, batch: &[Vec<f64>], _: &mut ()) -> Vec<Vec<f64>> {
+        batch
+            .iter()
+            .map(|x| vec![lcb::lcb(self.post, x, self.tau_max, self.sign)])
+            .collect()
+    }
+
+    fn value_grad(&self, theta: &[f64], _: usize, _: &mut ()) -> (f64, Vec<f64>) {
+        lcb::lcb_grad(self.post, theta, self.tau_max, self.sign)
+    }
+}
+
+impl Engine {
+    /// The best (θ, τ) by `acquisition` on `post`, and its value as reported to the user.
+    pub(super) fn best_by(
+        &self,
+        acquisition: Acquisition,
+        post: &Posterior,
+        model: &Model,
+        rng: &mut Xoshiro256PlusPlus,
+    ) -> (Vec<f64>, u64, f64) {
+        let (lo, hi) = self.bounds();
+        let starts = self.settings.starts;
+        let sign = self.spec.goal.sign();
+        let tau_max = self.spec.space.tau_max();
+        let tm = tau_max as f64;
+        match acquisition {
+            Acquisition::GainPerCost => {
+                let prime = self.theta_prime(post, rng);
+                let budgets = self.acq_budgets(model, post);
+                let criterion = GainPerCost {
+                    besd: Besd::new(post, sign, &prime, true, budgets.clone()),
+                    lines: prime.len() + 1,
+                    budgets,
+                };
+                let cands = latin_hypercube(self.screen_count(post.n()), &lo, &hi, rng);
+                let best = maximise(&criterion, &cands, starts, &lo, &hi);
+                let tau = criterion.budgets[best.arm].tau as u64;
+                (best.theta, tau, best.value)
+            }
+            Acquisition::Ei => {
+                let observed = observed_thetas(post);
+                let best = ei::incumbent(post, tm, sign, &observed);
+                let criterion = Ei {
+                    post,
+                    tau_max: tm,
+                    sign,
+                    best,
+                };
+                let mut cands = latin_hypercube(self.settings.screen, &lo, &hi, rng);
+                cands.extend(observed);
+                let best = maximise(&criterion, &cands, starts, &lo, &hi);
+                (best.theta, tau_max, best.value)
+            }
+            Acquisition::Lcb => {
+                let criterion = Lcb {
+                    post,
+                    tau_max: tm,
+                    sign,
+                };
+                let mut cands = latin_hypercube(self.settings.screen, &lo, &hi, rng);
+                cands.extend(observed_thetas(post));
+                let best = maximise(&criterion, &cands, starts, &lo, &hi);
+                // Reported in the user's frame: μ − κσ (minimise) or μ + κσ (maximise).
+                (best.theta, tau_max, sign * best.value)
+            }
+        }
+    }
+
+    /// GiS and GiS per cost of each point; with a discretization, exactly that Θ′, else the
+    /// engine's own (seeded for pictures).
+    pub(super) fn gain_at(
+        &self,
+        model: &Model,
+        points: &[(Vec<f64>, u64)],
+        discretization: Option<&[Vec<f64>]>,
+    ) -> Result<(Vec<f64>, Vec<f64>), EngineError> {
+        let post = &model.post;
+        let (prime, own) = match discretization {
+            Some(ds) => (ds.to_vec(), false),
+            None => {
+                let mut rng = engine_stream(
+                    Purpose::Acquisition,
+                    &[self.spec.seed, self.obs.len() as u64],
+                );
+                (self.theta_prime(post, &mut rng), true)
+            }
+        };
+        let budgets = self.acq_budgets(model, post);
+        let besd = Besd::new(post, self.spec.goal.sign(), &prime, own, budgets.clone());
+        let mut kg = Kg::with_capacity(prime.len() + 1);
+        let mut gis = Vec::with_capacity(points.len());
+        let mut per_cost = Vec::with_capacity(points.len());
+        for (theta, tau) in points {
+            let b = self.spec.space.budget_index(*tau)?;
+            let g = besd.gis_all(theta, &mut kg)[b];
+            gis.push(g);
+            per_cost.push(g / budgets[b].cost);
+        }
+        Ok((gis, per_cost))
+    }
+
+    /// The budgets as the acquisition sees them: τ, cost and the noise of a new experiment.
+    fn acq_budgets(&self, model: &Model, post: &Posterior) -> Vec<Budget> {
+        let sp = &self.spec.space;
+        sp.budgets()
+            .iter()
+            .zip(sp.costs())
+            .map(|(&tau, &cost)| Budget {
+                tau: tau as f64,
+                cost,
+                noise: self.trial_noise(model, tau).max(post.jitter()),
+            })
+            .collect()
+    }
+
+    /// Θ′ without the candidate: the observed and pending θs (all in `post`), the current
+    /// recommendation, and the best L of a 2L-point Latin hypercube by posterior mean at τ_max.
+    fn theta_prime(&self, post: &Posterior, rng: &mut Xoshiro256PlusPlus) -> Vec<Vec<f64>> {
+        let (lo, hi) = self.bounds();
+        let sign = self.spec.goal.sign();
+        let tm = self.spec.space.tau_max() as f64;
+        let l = self.settings.theta_prime;
+        let mut pool: Vec<(f64, Vec<f64>)> = latin_hypercube(2 * l, &lo, &hi, rng)
+            .into_iter()
+            .map(|t| (sign * post.mean(&t, tm), t))
+            .collect();
+        pool.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let mut out = observed_thetas(post);
+        out.push(self.recommended_theta(post, rng));
+        out.extend(pool.into_iter().take(l).map(|(_, t)| t));
+        out
+    }
+
+    /// θs screened by BESD: the setting up to n = 500, then shrinking as 1/n (at least 64), since
+    /// each costs O(n²): a suggestion at n = 2000 stays within a few seconds.
+    fn screen_count(&self, n: usize) -> usize {
+        let s = self.settings.screen;
+        if n <= SCREEN_FULL_UP_TO {
+            s
+        } else {
+            (s * SCREEN_FULL_UP_TO / n).max(s.min(64))
+        }
+    }
+}
+
+/// Distinct θs of the points `post` holds, observed or fantasised (first-seen order).
+pub(super) fn observed_thetas(post: &Posterior) -> Vec<Vec<f64>> {
+    let mut seen = std::collections::HashSet::new();
+    let mut out = Vec::new();
+    for i in 0..post.n() {
+        let t = post.theta(i);
+        let key: Vec<u64> = t.iter().map(|v| v.to_bits()).collect();
+        if seen.insert(key) {
+            out.push(t.to_vec());
+        }
+    }
+    out
+}

@@ -1,0 +1,177 @@
+//! The refit schedule and the model cache: which MAP fit is in force at n, the fits made and
+//! restored, and the posterior brought up to date lazily. The posterior is shared (`Arc`):
+//! requests read it, fantasies overlay it, and only catching up with new observations writes
+//! to it (in place, as nothing else holds it then).
+
+use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
+
+use super::{Engine, EngineError};
+use crate::gp::hyper::{self, Priors};
+use crate::gp::kernel::{Hyper, Kernel};
+use crate::gp::posterior::Posterior;
+use crate::seed::{engine_stream, Purpose};
+
+/// The hyperparameters of one MAP fit and the number of observations it was made at.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Fit {
+    pub n: usize,
+    /// m: the mean of the y the fit saw.
+    pub prior_mean: f64,
+    pub signal_variance: f64,
+    pub length_scales: Vec<f64>,
+    /// L = [[l00, 0], [l10, l11]] before normalisation at τ_max.
+    pub tau_cholesky: [f64; 3],
+    pub noise_variance: f64,
+}
+
+impl Fit {
+    /// The kernel's hyperparameters of this fit.
+    pub fn hyper(&self) -> Hyper {
+        Hyper {
+            signal_variance: self.signal_variance,
+            length_scales: self.length_scales.clone(),
+            tau_cholesky: self.tau_cholesky,
+            noise_variance: self.noise_variance,
+        }
+    }
+}
+
+/// Exactly `GET /studies/{name}/model` (DESIGN §3).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModelSnapshot {
+    pub prior_mean: f64,
+    pub signal_variance: f64,
+    pub length_scales: Vec<f64>,
+    pub tau_covariance: [[f64; 2]; 2],
+    pub tau_scale: f64,
+    pub noise_variance: f64,
+    pub jitter: f64,
+    pub n: usize,
+}
+
+/// The posterior in force and what it was built from.
+#[derive(Debug, Clone)]
+pub(crate) struct Model {
+    /// The fit's n (0: prior centres, rebuilt at every n below the first threshold).
+    pub(super) fit_n: usize,
+    pub(super) hyper: Hyper,
+    pub(super) post: Posterior,
+    /// How many modelled observations the posterior holds.
+    pub(super) included: usize,
+    /// v̄(τ) per budget: mean posted y_var there, 0 if none.
+    pub(super) vbar: Vec<f64>,
+}
+
+/// The floor on total noise, relative to σ² (grown tenfold when a factorisation needs it).
+const BASE_JITTER: f64 = 1e-8;
+/// Fits see at most this many observations (evenly spaced among those modelled): the
+/// marginal likelihood costs O(n³) per evaluation, and a few hundred points pin down d + 5
+/// hyperparameters well.
+const FIT_CAP: usize = 300;
+/// Random starts besides the prior centre; the two runs go in parallel on two cores.
+pub const FIT_RANDOM_STARTS: usize = 1;
+
+/// The largest refit threshold ≤ n (0 if none): 5, 10, 15, 20, then every 10 % growth.
+pub(crate) fn last_threshold(n: usize) -> usize {
+    let mut t = 0;
+    let mut next = 5;
+    while next <= n {
+        t = next;
+        next = if next < 20 {
+            next + 5
+        } else {
+            next + next.div_ceil(10)
+        };
+    }
+    t
+}
+
+impl Engine {
+    /// Brings the model up to date with the observations: a fit at a new threshold of n, or
+    /// O(n²) appends between thresholds. The model handed out is shared, never copied.
+    pub(super) fn model_now(&mut self) -> Result<Arc<Model>, EngineError> {
+        let idx = self.modelled();
+        if idx.is_empty() {
+            return Err(EngineError::NotReady);
+        }
+        let count = idx.len();
+        let t = last_threshold(count);
+        let tau_max = self.spec.space.tau_max() as f64;
+        let vbar = self.vbar(&idx);
+        let reusable =
+            matches!(&self.model, Some(m) if t > 0 && m.fit_n == t && m.included <= count);
+        if !reusable {
+            let (hyper, prior_mean) = if t == 0 {
+                let data = self.fit_data(&idx);
+                (Priors::new(&data, &self.widths()).centre(), data.mean_y())
+            } else {
+                let fit = self.fit_at(t, &idx[..t]);
+                (fit.hyper(), fit.prior_mean)
+            };
+            let kernel = Kernel::new(&hyper, tau_max);
+            let jitter = BASE_JITTER * hyper.signal_variance;
+            self.model = Some(Arc::new(Model {
+                fit_n: t,
+                post: Posterior::prior(kernel, prior_mean, jitter),
+                hyper,
+                included: 0,
+                vbar: vec![],
+            }));
+        }
+        let obs = &self.obs;
+        let shared = self.model.as_mut().expect("just built");
+        if shared.included < count {
+            // Unique here (requests drop their handles before the next one), so no copy.
+            let model = Arc::make_mut(shared);
+            let lambda = model.hyper.noise_variance;
+            model.post.extend(idx[model.included..].iter().map(|&i| {
+                let o = &obs[i];
+                (
+                    o.theta.clone(),
+                    o.tau as f64,
+                    o.y,
+                    lambda + o.y_var.unwrap_or(0.0),
+                )
+            }));
+            model.included = count;
+            model.vbar = vbar;
+        }
+        Ok(Arc::clone(shared))
+    }
+
+    /// The fit made at threshold t (restored, or made now and queued for persistence).
+    fn fit_at(&mut self, t: usize, idx: &[usize]) -> Fit {
+        if let Some(f) = self.fits.get(&t) {
+            return f.clone();
+        }
+        let sub: Vec<usize> = if idx.len() > FIT_CAP {
+            (0..FIT_CAP).map(|k| idx[k * idx.len() / FIT_CAP]).collect()
+        } else {
+            idx.to_vec()
+        };
+        let data = self.fit_data(&sub);
+        let mut rng = engine_stream(Purpose::Fit, &[self.spec.seed, t as u64]);
+        let widths = self.widths();
+        let tau_max = self.spec.space.tau_max() as f64;
+        let jitter = BASE_JITTER * Priors::new(&data, &widths).signal_variance.mean;
+        let h = hyper::fit(&data, &widths, tau_max, jitter, FIT_RANDOM_STARTS, &mut rng);
+        let fit = Fit {
+            n: t,
+            prior_mean: self.fit_data(idx).mean_y(),
+            signal_variance: h.signal_variance,
+            length_scales: h.length_scales,
+            tau_cholesky: h.tau_cholesky,
+            noise_variance: h.noise_variance,
+        };
+        self.fits.insert(t, fit.clone());
+        self.new_fits.push(fit.clone());
+        fit
+    }
+
+    /// The parameters' ranges, which scale the length-scale priors.
+    fn widths(&self) -> Vec<f64> {
+        self.spec.space.params().iter().map(|p| p.width()).collect()
+    }
+}

@@ -1,0 +1,137 @@
+//! The recommendation: θ*, what the model believes of it at τ_max, and (for BESD) the best gain
+//! per cost available now, the value of one more experiment, which tells a user when to stop.
+//! Both are functions of the history and the settings alone, hence cached by n.
+
+use rand_xoshiro::Xoshiro256PlusPlus;
+use serde::{Deserialize, Serialize};
+
+use super::criteria::observed_thetas;
+use super::strategies::{Acquisition, Recommends};
+use super::{BestObserved, Engine, EngineError};
+use crate::acquisition::recommend::{best_mean, Effort as RecommendEffort};
+use crate::gp::posterior::Posterior;
+use crate::seed::{engine_stream, Purpose};
+
+/// The answer to `GET /recommendation`: θ* at τ_max, its posterior (or observed) mean, and the
+/// stopping signal.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Recommendation {
+    pub theta: Vec<f64>,
+    pub tau: u64,
+    pub mean: f64,
+    pub std: Option<f64>,
+    pub n: usize,
+    pub best_gain_per_cost: Option<f64>,
+    pub best_observed: Option<BestObserved>,
+}
+
+/// θ* and what the model believes of it at τ_max.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecommendedDesign {
+    pub theta: Vec<f64>,
+    pub mean: f64,
+    pub std: Option<f64>,
+    /// Observations the model holds.
+    pub n: usize,
+}
+
+impl Engine {
+    /// The recommended design computed afresh. It depends on the history and the settings
+    /// alone (the model and the search's seed are functions of them), hence the cache by n.
+    pub(super) fn design_now(&mut self) -> Result<RecommendedDesign, EngineError> {
+        let tau_max = self.spec.space.tau_max() as f64;
+        match self.behaviour().recommends {
+            Recommends::ModelArgmax => {
+                let model = self.model_now()?;
+                let mut rng =
+                    engine_stream(Purpose::Recommend, &[self.spec.seed, self.obs.len() as u64]);
+                let theta = self.recommended_theta(&model.post, &mut rng);
+                let (mean, var) = model.post.mean_var(&theta, tau_max);
+                Ok(RecommendedDesign {
+                    theta,
+                    mean,
+                    std: Some(var.sqrt()),
+                    n: model.post.n(),
+                })
+            }
+            Recommends::BestObservedOnModel => {
+                let b = self.best_observed().expect("observations exist");
+                Ok(match self.model_now() {
+                    Ok(m) => {
+                        let (mean, var) = m.post.mean_var(&b.theta, tau_max);
+                        RecommendedDesign {
+                            theta: b.theta,
+                            mean,
+                            std: Some(var.sqrt()),
+                            n: m.post.n(),
+                        }
+                    }
+                    Err(_) => RecommendedDesign {
+                        theta: b.theta,
+                        mean: b.y,
+                        std: None,
+                        n: 0,
+                    },
+                })
+            }
+            Recommends::BestObservedMean => {
+                let b = self.best_observed().expect("observations exist");
+                // The observed mean: replicates of the same θ and budget are averaged.
+                let same: Vec<f64> = self
+                    .obs
+                    .iter()
+                    .filter(|o| o.theta == b.theta && o.tau == b.tau)
+                    .map(|o| o.y)
+                    .collect();
+                Ok(RecommendedDesign {
+                    theta: b.theta,
+                    mean: same.iter().sum::<f64>() / same.len() as f64,
+                    std: None,
+                    n: self.obs.len(),
+                })
+            }
+        }
+    }
+
+    /// The best gain per cost available now (no pending trials): the value of one more
+    /// experiment, cached per n.
+    pub(super) fn best_gain_per_cost(&mut self) -> Result<f64, EngineError> {
+        let n = self.obs.len();
+        if let Some((at, g)) = self.gain {
+            if at == n {
+                return Ok(g);
+            }
+        }
+        let model = self.model_now()?;
+        let mut rng = engine_stream(Purpose::Gain, &[self.spec.seed, n as u64]);
+        let (_, _, g) = self.best_by(Acquisition::GainPerCost, &model.post, &model, &mut rng);
+        self.gain = Some((n, g));
+        Ok(g)
+    }
+
+    /// argmax of sign·μ(θ, τ_max) over Θ by multi-start, starting from the observed θs too.
+    pub(super) fn recommended_theta(
+        &self,
+        post: &Posterior,
+        rng: &mut Xoshiro256PlusPlus,
+    ) -> Vec<f64> {
+        let (lo, hi) = self.bounds();
+        let extra = observed_thetas(post);
+        let effort = RecommendEffort {
+            screen: self.settings.screen,
+            starts: self.settings.starts,
+        };
+        let tm = self.spec.space.tau_max() as f64;
+        best_mean(
+            post,
+            tm,
+            self.spec.goal.sign(),
+            &lo,
+            &hi,
+            &extra,
+            effort,
+            rng,
+        )
+        .0
+    }
+}

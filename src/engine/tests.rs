@@ -1,0 +1,416 @@
+use super::*;
+use crate::seed::{chain, generator, GOLDEN};
+use crate::space::{Goal, Param, Space, Strategy};
+use rand::Rng;
+
+pub(crate) fn spec(strategy: Strategy, checkpoints: bool) -> StudySpec {
+    let params = (0..2)
+        .map(|j| Param {
+            name: format!("x{j}"),
+            low: 0.0,
+            high: 1.0 + j as f64,
+        })
+        .collect();
+    let space = Space::new(params, vec![10, 30, 100], None).unwrap();
+    StudySpec::new(space, Goal::Minimize, strategy, 4, 7, checkpoints).unwrap()
+}
+
+fn trial(s: &Suggestion, state: TrialState) -> Trial {
+    Trial {
+        theta: s.theta.clone(),
+        tau: s.tau,
+        tag: s.tag.clone(),
+        state,
+    }
+}
+
+#[test]
+fn not_ready_before_the_first_observation() {
+    let mut e = Engine::new(spec(Strategy::Besd, false));
+    assert_eq!(e.n(), 0);
+    assert_eq!(e.model().unwrap_err(), EngineError::NotReady);
+    assert_eq!(e.recommend().unwrap_err(), EngineError::NotReady);
+    assert_eq!(
+        e.predict(&[(vec![0.5, 0.5], 100)]).unwrap_err(),
+        EngineError::NotReady
+    );
+}
+
+#[test]
+fn observe_rejects_bad_input() {
+    let mut e = Engine::new(spec(Strategy::Besd, false));
+    let ok = Observation {
+        theta: vec![0.5, 1.5],
+        tau: 30,
+        y: 1.0,
+        y_var: Some(0.0),
+        tag: None,
+    };
+    assert!(e.observe(ok.clone()).is_ok());
+    let bad = [
+        Observation {
+            theta: vec![0.5],
+            ..ok.clone()
+        },
+        Observation {
+            theta: vec![0.5, 2.5],
+            ..ok.clone()
+        },
+        Observation {
+            tau: 31,
+            ..ok.clone()
+        },
+        Observation {
+            y: f64::NAN,
+            ..ok.clone()
+        },
+        Observation {
+            y_var: Some(-1.0),
+            ..ok.clone()
+        },
+    ];
+    for b in bad {
+        assert!(e.observe(b).is_err());
+    }
+    assert_eq!(e.n(), 1);
+}
+
+#[test]
+fn initial_design_covers_every_budget_then_extends() {
+    let mut e = Engine::new(spec(Strategy::Besd, false));
+    let first = e.suggest(5, &[]).unwrap();
+    assert!(first.iter().all(|s| s.phase == Phase::Initial));
+    assert_eq!(
+        first.iter().map(|s| s.tau).collect::<Vec<_>>(),
+        vec![10, 30, 100, 10, 30]
+    );
+    // One design point per three budgets.
+    assert_eq!(first[0].theta, first[2].theta);
+    assert_ne!(first[0].theta, first[3].theta);
+    let mut trials: Vec<Trial> = first
+        .iter()
+        .map(|s| trial(s, TrialState::Pending))
+        .collect();
+    let more = e.suggest(16, &trials).unwrap();
+    assert_eq!(more[0].tag.as_deref(), Some("init:5"));
+    trials.extend(more.iter().map(|s| trial(s, TrialState::Dead)));
+    // Same inputs, same answer.
+    assert_eq!(
+        e.suggest(2, &trials).unwrap(),
+        e.suggest(2, &trials).unwrap()
+    );
+    assert_eq!(
+        e.suggest(1, &trials).unwrap()[0].tag.as_deref(),
+        Some("init:21")
+    );
+}
+
+#[test]
+fn checkpoint_studies_run_each_point_at_tau_max() {
+    let mut e = Engine::new(spec(Strategy::Besd, true));
+    let s = e.suggest(6, &[]).unwrap();
+    assert!(s.iter().all(|s| s.tau == 100));
+    for i in 0..6 {
+        for j in 0..i {
+            assert_ne!(s[i].theta, s[j].theta);
+        }
+    }
+}
+
+/// A study with observations from a smooth two-fidelity function (seeded).
+fn filled(strategy: Strategy, n: usize) -> Engine {
+    let mut e = Engine::new(spec(strategy, false)).with_settings(small());
+    feed(&mut e, n, 3);
+    e
+}
+
+fn small() -> Settings {
+    Settings {
+        theta_prime: 30,
+        screen: 60,
+        starts: 2,
+        ..Settings::default()
+    }
+}
+
+fn feed(e: &mut Engine, n: usize, seed: u64) {
+    let mut rng = generator(chain(GOLDEN, &[seed]));
+    for i in 0..n {
+        let theta = vec![rng.random::<f64>(), 2.0 * rng.random::<f64>()];
+        let tau = [10, 30, 100][i % 3];
+        let y = (3.0 * theta[0]).sin()
+            + 0.3 * theta[1]
+            + tau as f64 / 200.0
+            + 0.01 * rng.random::<f64>();
+        let y_var = (i % 4 == 0).then_some(0.001);
+        e.observe(Observation {
+            theta,
+            tau,
+            y,
+            y_var,
+            tag: None,
+        })
+        .unwrap();
+    }
+}
+
+/// The posterior recomputed from the published snapshot and the history, by a dense solve
+/// written from DESIGN §3 alone, equals what the engine predicts.
+#[test]
+fn model_snapshot_recomputes_the_predictions() {
+    for n in [3, 12, 23] {
+        let mut e = filled(Strategy::Besd, n);
+        let m = e.model().unwrap();
+        assert_eq!(m.n, n);
+        let s = m.tau_covariance;
+        let phi = |tau: u64| [1.0, tau as f64 / m.tau_scale];
+        let q = |a: [f64; 2], b: [f64; 2]| {
+            a[0] * (s[0][0] * b[0] + s[0][1] * b[1]) + a[1] * (s[1][0] * b[0] + s[1][1] * b[1])
+        };
+        let k = |x: &[f64], tx: u64, y: &[f64], ty: u64| {
+            let r2: f64 = x
+                .iter()
+                .zip(y)
+                .zip(&m.length_scales)
+                .map(|((a, b), l)| ((a - b) / l).powi(2))
+                .sum();
+            let r = r2.sqrt();
+            let m52 = (1.0 + 5f64.sqrt() * r + 5.0 * r2 / 3.0) * (-(5f64.sqrt()) * r).exp();
+            m.signal_variance * m52 * q(phi(tx), phi(ty))
+        };
+        let obs = &e.obs.clone();
+        let gram = nalgebra::DMatrix::from_fn(n, n, |i, j| {
+            let (a, b) = (&obs[i], &obs[j]);
+            k(&a.theta, a.tau, &b.theta, b.tau)
+                + if i == j {
+                    (m.noise_variance + a.y_var.unwrap_or(0.0)).max(m.jitter)
+                } else {
+                    0.0
+                }
+        });
+        let r = nalgebra::DVector::from_iterator(n, obs.iter().map(|o| o.y - m.prior_mean));
+        let lu = gram.lu();
+        let w = lu.solve(&r).unwrap();
+        let points = vec![
+            (vec![0.2, 1.7], 100),
+            (vec![0.9, 0.1], 10),
+            (vec![0.5, 1.0], 30),
+        ];
+        let (mean, var) = e.predict(&points).unwrap();
+        let mean_only = e.predict_mean(&points).unwrap();
+        for (i, (p, (pm, pv))) in points.iter().zip(mean.iter().zip(&var)).enumerate() {
+            let kx = nalgebra::DVector::from_fn(n, |i, _| k(&obs[i].theta, obs[i].tau, &p.0, p.1));
+            let dm = m.prior_mean + kx.dot(&w);
+            let dv = k(&p.0, p.1, &p.0, p.1) - kx.dot(&lu.solve(&kx).unwrap());
+            for got in [*pm, mean_only[i]] {
+                assert!(
+                    (got - dm).abs() < 1e-8 * (1.0 + dm.abs()),
+                    "n {n}: {got} vs {dm}"
+                );
+            }
+            assert!((pv - dv).abs() < 1e-8, "n {n}: {pv} vs {dv}");
+        }
+    }
+}
+
+#[test]
+fn refits_happen_at_thresholds_only() {
+    assert_eq!(
+        (1..=40)
+            .map(last_threshold)
+            .collect::<std::collections::BTreeSet<_>>(),
+        [0, 5, 10, 15, 20, 22, 25, 28, 31, 35, 39]
+            .into_iter()
+            .collect()
+    );
+    let mut e = filled(Strategy::Besd, 4);
+    e.model().unwrap();
+    assert!(e.take_new_fits().is_empty());
+    feed(&mut e, 8, 5); // n = 12: threshold 10
+    e.model().unwrap();
+    let fits = e.take_new_fits();
+    assert_eq!(fits.iter().map(|f| f.n).collect::<Vec<_>>(), vec![10]);
+    feed(&mut e, 2, 6); // n = 14: same fit, appended
+    e.model().unwrap();
+    assert!(e.take_new_fits().is_empty());
+    assert_eq!(e.model().unwrap().n, 14);
+}
+
+#[test]
+fn a_restarted_engine_answers_exactly_the_same() {
+    for strategy in [Strategy::Besd, Strategy::Ei, Strategy::Lcb] {
+        let mut a = filled(strategy, 26);
+        let trials: Vec<Trial> = (0..12)
+            .map(|i| Trial {
+                theta: a.obs[i].theta.clone(),
+                tau: a.obs[i].tau,
+                tag: Some(format!("init:{i}")),
+                state: TrialState::Complete,
+            })
+            .collect();
+        let sa = a.suggest(2, &trials).unwrap();
+        let ra = a.recommend().unwrap();
+        let fits = a.take_new_fits();
+        assert!(!fits.is_empty());
+        // Persisted as JSON and read back, as the server does.
+        let json: Vec<String> = fits
+            .iter()
+            .map(|f| serde_json::to_string(f).unwrap())
+            .collect();
+        let mut b = Engine::new(a.spec.clone()).with_settings(small());
+        for o in &a.obs {
+            b.observe(o.clone()).unwrap();
+        }
+        for j in &json {
+            b.restore_fit(serde_json::from_str(j).unwrap());
+        }
+        assert_eq!(b.suggest(2, &trials).unwrap(), sa, "{strategy:?}");
+        assert_eq!(b.recommend().unwrap(), ra, "{strategy:?}");
+        assert!(
+            b.take_new_fits().is_empty(),
+            "restored fits are reused, not redone"
+        );
+        assert_eq!(b.model().unwrap(), a.model().unwrap());
+    }
+}
+
+#[test]
+fn concurrent_suggestions_differ_and_pending_trials_repel() {
+    for strategy in [Strategy::Besd, Strategy::Ei, Strategy::Lcb] {
+        let mut e = filled(strategy, 24);
+        let trials: Vec<Trial> = Vec::new();
+        let batch = e.suggest(4, &trials).unwrap();
+        assert!(batch
+            .iter()
+            .all(|s| s.phase == Phase::Model && s.acquisition.is_some()));
+        for i in 0..4 {
+            for j in 0..i {
+                assert_ne!(
+                    (&batch[i].theta, batch[i].tau),
+                    (&batch[j].theta, batch[j].tau),
+                    "{strategy:?}"
+                );
+            }
+        }
+        // The same first trial handed out as pending: the next suggestion moves on.
+        let pending = vec![trial(&batch[0], TrialState::Pending)];
+        let next = e.suggest(1, &pending).unwrap();
+        assert_ne!(
+            (&next[0].theta, next[0].tau),
+            (&batch[0].theta, batch[0].tau)
+        );
+    }
+}
+
+#[test]
+fn acquisition_with_a_discretization_uses_exactly_it() {
+    let mut e = filled(Strategy::Besd, 15);
+    let pts = vec![(vec![0.3, 0.4], 10), (vec![0.3, 0.4], 100)];
+    let disc = vec![vec![0.1, 0.1], vec![0.9, 1.9]];
+    let (gis, per_cost) = e.acquisition(&pts, Some(&disc)).unwrap();
+    assert!(gis.iter().all(|g| *g >= 0.0));
+    assert!((per_cost[0] - gis[0] / 10.0).abs() < 1e-15);
+    assert!((per_cost[1] - gis[1] / 100.0).abs() < 1e-15);
+    // One line in Θ′: nothing to gain.
+    let (gis, _) = e.acquisition(&pts, Some(&disc[..1])).unwrap();
+    assert_eq!(gis, vec![0.0, 0.0]);
+    assert!(e.acquisition(&[(vec![0.3], 10)], None).is_err());
+}
+
+#[test]
+fn recommendations_follow_the_strategy() {
+    let mut e = filled(Strategy::Besd, 20);
+    let r = e.recommend().unwrap();
+    assert_eq!(r.tau, 100);
+    assert!(r.std.is_some() && r.best_gain_per_cost.is_some_and(|g| g >= 0.0));
+    // The model's own argmin: no observed θ has a lower mean at τ_max.
+    let pts: Vec<(Vec<f64>, u64)> = e.obs.iter().map(|o| (o.theta.clone(), 100)).collect();
+    let (means, _) = e.predict(&pts).unwrap();
+    assert!(means.iter().all(|m| *m >= r.mean - 1e-9));
+    let mut h = filled(Strategy::Random, 20);
+    let r = h.recommend().unwrap();
+    let bo = r.best_observed.clone().unwrap();
+    assert_eq!((r.theta, r.mean, r.std), (bo.theta, bo.y, None));
+    assert_eq!(bo.tau, 100);
+}
+
+#[test]
+fn hyperband_runs_its_schedule_over_the_tagged_trials() {
+    let mut e = Engine::new(spec(Strategy::Hyperband, false));
+    let rung0 = e.suggest(81, &[]).unwrap();
+    assert!(rung0
+        .iter()
+        .all(|s| s.tau == 10 && s.tag.as_deref().unwrap().starts_with("hb:0:0:")));
+    let mut trials = Vec::new();
+    for s in &rung0 {
+        let y = s.theta[0] + s.theta[1];
+        e.observe(Observation {
+            theta: s.theta.clone(),
+            tau: s.tau,
+            y,
+            y_var: None,
+            tag: s.tag.clone(),
+        })
+        .unwrap();
+        trials.push(trial(s, TrialState::Complete));
+    }
+    // Minimise: the 27 promoted are the 27 smallest θ₀ + θ₁, now at the middle budget.
+    let rung1 = e.suggest(27, &trials).unwrap();
+    assert!(rung1.iter().all(|s| s.tau == 30));
+    let mut sums: Vec<f64> = rung0.iter().map(|s| s.theta[0] + s.theta[1]).collect();
+    sums.sort_by(f64::total_cmp);
+    for s in &rung1 {
+        assert!(s.theta[0] + s.theta[1] <= sums[26] + 1e-12);
+    }
+    let r = e.recommend().unwrap();
+    assert_eq!(r.mean, sums[0]);
+    assert_eq!(r.std, None);
+}
+
+#[test]
+fn the_model_holds_at_most_cap_observations() {
+    let settings = Settings { cap: 10, ..small() };
+    let mut e = Engine::new(spec(Strategy::Besd, false)).with_settings(settings);
+    feed(&mut e, 10, 3);
+    let before = e.predict(&[(vec![0.4, 1.1], 100)]).unwrap();
+    feed(&mut e, 5, 4);
+    assert_eq!(e.n(), 15);
+    assert_eq!(e.model().unwrap().n, 10);
+    assert_eq!(e.predict(&[(vec![0.4, 1.1], 100)]).unwrap(), before);
+}
+
+/// Degenerate histories (one θ over and over, constant y, y_var = 0, huge |y|) still give
+/// finite answers everywhere: no NaN and no failed factorisation reaches a caller.
+#[test]
+fn degenerate_histories_give_finite_answers() {
+    for (y0, spread) in [(3.0, 0.0), (1e12, 0.0), (-1e12, 1e9), (0.0, 1e-300)] {
+        let mut e = Engine::new(spec(Strategy::Besd, false)).with_settings(small());
+        for i in 0..12 {
+            e.observe(Observation {
+                theta: vec![0.5, 1.0],
+                tau: [10, 30, 100][i % 3],
+                y: y0 + spread * (i as f64),
+                y_var: Some(0.0),
+                tag: None,
+            })
+            .unwrap();
+        }
+        let m = e.model().unwrap();
+        assert!(
+            m.signal_variance.is_finite() && m.signal_variance > 0.0,
+            "{m:?}"
+        );
+        let s = e.suggest(2, &[]).unwrap();
+        assert!(
+            s.iter().all(|s| s.acquisition.is_some_and(f64::is_finite)),
+            "{s:?}"
+        );
+        let r = e.recommend().unwrap();
+        assert!(
+            r.mean.is_finite() && r.std.is_some_and(f64::is_finite),
+            "{r:?}"
+        );
+        let (mean, var) = e.predict(&[(vec![0.1, 0.2], 10)]).unwrap();
+        assert!(mean[0].is_finite() && var[0].is_finite() && var[0] >= 0.0);
+    }
+}
