@@ -63,6 +63,8 @@ impl Param {
     }
 }
 
+/// Whether the user's score is a cost to minimise or a reward to maximise. The core works in
+/// the maximise frame throughout (see [`Goal::sign`]), so one code path serves both.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum Goal {
@@ -81,6 +83,9 @@ impl Goal {
     }
 }
 
+/// How a study chooses its trials: BESD (the paper's method, gain per cost over every budget)
+/// or one of the baselines it is compared with (EI and LCB at τ_max, Hyperband, random search).
+/// The engine turns a strategy into behaviour in one place (`engine/strategies.rs`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum Strategy {
@@ -92,7 +97,9 @@ pub enum Strategy {
     Random,
 }
 
-/// Θ × {τ₁ < … < τ_max} with a cost per budget.
+/// The search space Θ × {τ₁ < … < τ_max} with a cost per budget: where trials may run and what
+/// each budget costs, so that the acquisition can weigh gain against cost. Validated once at
+/// creation, so the core never meets a malformed box or budget list.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Space {
     params: Vec<Param>,
@@ -208,7 +215,9 @@ impl Space {
     }
 }
 
-/// Everything the optimisation engine needs to know about a study.
+/// Everything the optimisation engine needs to know about a study: the space, the goal, the
+/// strategy, the size of the initial design and the seed. An engine's answers are a pure
+/// function of its spec and its history, which is what makes restarts reproducible.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct StudySpec {
     pub space: Space,

@@ -23,7 +23,9 @@ pub struct Budget {
     pub noise: f64,
 }
 
-/// The acquisition over one posterior and one fixed Θ′.
+/// BESD's acquisition over one posterior and one fixed Θ′: GiS at every budget of a θ, and its
+/// gradient at one. What depends on Θ′ alone (μ there, K(Θ′, X)) is computed once here, since a
+/// suggestion scores hundreds of θs against the same Θ′.
 #[derive(Debug, Clone)]
 pub struct Besd<'a> {
     post: &'a Posterior,

@@ -56,8 +56,9 @@ const CF_FROM: f64 = 4.0;
 /// values; the tests keep them).
 const CF_DEPTH: u32 = 40;
 
-/// Reusable scratch for h(a, b): after warm-up with the largest number of lines, evaluations
-/// allocate nothing.
+/// The knowledge-gradient function h(a, b) = E[max_i (a_i + b_i Z)] − max_i a_i with its reusable
+/// scratch: BESD's gain is h over Θ′. After warm-up with the largest number of lines,
+/// evaluations allocate nothing, which matters because a suggestion makes thousands.
 #[derive(Debug, Clone, Default)]
 pub struct Kg {
     /// The lines as (key of b, key of a, index), sorted: keys order like the floats.

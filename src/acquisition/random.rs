@@ -12,6 +12,8 @@ use crate::design::SpaceFilling;
 const SEED_STREAM: u64 = 0x5241_4E44_4F4D_5345;
 const TAG_PREFIX: &str = "rand:";
 
+/// The random-search baseline of one study: its own space-filling sequence, read by the tags
+/// of the trials already handed out (see the module docs).
 #[derive(Debug, Clone, PartialEq)]
 pub struct RandomSearch {
     designs: SpaceFilling,

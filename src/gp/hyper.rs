@@ -65,6 +65,9 @@ impl Normal {
     }
 }
 
+/// The priors of the MAP fit, centred by the data (its y spread and the parameters' ranges),
+/// with the box the optimiser searches in. They keep a fit on few points from collapsing
+/// (length scales to zero or infinity, all noise or none).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Priors {
     pub signal_variance: Normal,

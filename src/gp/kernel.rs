@@ -6,7 +6,9 @@
 
 use serde::{Deserialize, Serialize};
 
-/// The hyperparameters (σ², ρ, L, λ) in their natural units.
+/// The hyperparameters (σ², ρ, L, λ) in their natural units: the signal variance, the length
+/// scales of θ, the Cholesky factor of the budget covariance S and the noise variance. A MAP fit
+/// finds them; [`Kernel::new`] prepares them for evaluation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Hyper {
     pub signal_variance: f64,
@@ -30,7 +32,9 @@ pub fn dm52_dr2(r2: f64) -> f64 {
     -(5.0 / 6.0) * (1.0 + r) * (-r).exp()
 }
 
-/// A kernel ready for evaluation: S normalised, 1/ρ² precomputed.
+/// The multi-fidelity covariance of the module docs, ready for evaluation (S normalised, 1/ρ²
+/// precomputed): the one function every posterior, fit and acquisition evaluates, O(n²) times
+/// a suggestion, hence the precomputation.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Kernel {
     pub signal_variance: f64,

@@ -10,6 +10,7 @@
 
 use std::sync::Arc;
 
+/// The rows of L, the leading ones possibly shared (see the module docs).
 #[derive(Debug, Clone, Default)]
 pub(crate) struct PackedRows {
     /// Rows 0..shared_rows live here (its first `shared_len` entries are ours).

@@ -20,6 +20,9 @@ use super::kernel::Kernel;
 use super::packed::PackedRows;
 use rayon::prelude::*;
 
+/// The GP posterior given some observations (and fantasies): means, variances, covariances and
+/// their gradients, by a packed Cholesky factor grown in O(n²) a point. Cloning shares the
+/// factor's rows, so a clone with a few fantasies appended costs only those rows.
 #[derive(Debug, Clone)]
 pub struct Posterior {
     kernel: Kernel,
