@@ -1608,6 +1608,7 @@ components:
       additionalProperties: false
     Goal:
       type: string
+      description: Whether the score is a cost to minimise or a reward to maximise.
       enum:
       - minimize
       - maximize
@@ -1960,6 +1961,9 @@ components:
       - expired
     Strategy:
       type: string
+      description: |-
+        How a study chooses its trials: BESD (the paper's method, gain per cost over every budget)
+        or one of the baselines it is compared with (EI and LCB at τ_max, Hyperband, random search).
       enum:
       - besd
       - ei
