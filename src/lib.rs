@@ -1,8 +1,9 @@
 //! besd — Bayesian exploratory subgoal design as a service.
 //!
 //! The pure, synchronous core (`space`, `gp`, `acquisition`, `optimize`, `engine`, `rl`) knows
-//! nothing of HTTP or SQL; `store` and `server` are a thin shell around it, and `cli` wires the
-//! commands of the `besd` binary.
+//! nothing of HTTP or SQL. `service` is the application layer over it and `store` (SQL only);
+//! `server` turns HTTP requests into service calls, and `cli` wires the commands of the
+//! `besd` binary.
 
 pub mod acquisition;
 pub mod cli;
@@ -14,6 +15,7 @@ pub mod optimize;
 pub mod pictures;
 pub mod rl;
 pub mod server;
+pub mod service;
 pub mod space;
 pub mod store;
 pub mod worker;

@@ -54,7 +54,7 @@ pub fn run(args: ServeArgs) -> Result<(), CliError> {
         return Err(CliError::usage("--token must not be empty"));
     }
     init_logs(args.log_format);
-    server::compute::configure(args.engine_threads);
+    crate::service::model_pool::configure(args.engine_threads);
     let runtime = tokio::runtime::Runtime::new().context("cannot start the async runtime")?;
     runtime.block_on(async {
         let store = Store::open(&args.db)

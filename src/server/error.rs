@@ -9,6 +9,7 @@ use serde::Serialize;
 use utoipa::ToSchema;
 
 use crate::engine::EngineError;
+use crate::service::ServiceError;
 use crate::space::SpecError;
 use crate::store::StoreError;
 
@@ -74,6 +75,20 @@ impl From<StoreError> for AppError {
                 "storage_unavailable",
                 format!("the database cannot store or read right now ({reason}); retry later"),
             ),
+        }
+    }
+}
+
+impl From<ServiceError> for AppError {
+    fn from(error: ServiceError) -> Self {
+        match error {
+            ServiceError::Store(error) => error.into(),
+            ServiceError::Engine(error) => error.into(),
+            ServiceError::Spec(error) => error.into(),
+            ServiceError::StudyNotFound(name) => {
+                AppError::not_found("study_not_found", format!("no study named {name:?}"))
+            }
+            ServiceError::Internal(message) => AppError::internal(message),
         }
     }
 }

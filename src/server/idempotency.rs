@@ -111,7 +111,7 @@ pub async fn begin(
         key,
         inflight: app.clone(),
     };
-    match app.store.idempotent_answer(&claim.key).await? {
+    match app.service.idempotent_answer(&claim.key).await? {
         Some(answer) => Ok(Begin::Replay(respond(answer))),
         None => Ok(Begin::Claimed(claim)),
     }

@@ -133,7 +133,7 @@ pub async fn track(State(app): State<App>, request: Request, next: Next) -> Resp
     ),
     security((), ("bearer" = [])))]
 pub async fn metrics(State(app): State<App>) -> Result<Response, AppError> {
-    let observations = app.store.observation_count().await?;
+    let observations = app.service.observation_count().await?;
     let body = app.metrics.render(observations);
     Ok((
         [(

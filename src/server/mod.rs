@@ -1,10 +1,8 @@
 //! The HTTP service: shared state, one router per resource, and the serve loop.
 
 mod auth;
-pub mod compute;
 mod dashboard;
 mod domain;
-mod engines;
 mod error;
 mod extract;
 mod health;
@@ -19,11 +17,10 @@ mod studies;
 mod suggest;
 mod trials;
 
-use std::collections::HashMap;
 use std::future::Future;
 use std::ops::Deref;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Arc, RwLock};
+use std::sync::Arc;
 use std::time::Duration;
 
 use axum::extract::Request;
@@ -36,11 +33,10 @@ use tower_http::trace::TraceLayer;
 pub use error::{AppError, ErrorBody};
 
 use domain::StudyName;
-use engines::Engines;
 use idempotency::InFlight;
 use metrics::Metrics;
-use studies::Study;
 
+use crate::service::{Service, Study};
 use crate::store::Store;
 
 /// Shared state of every handler; cheap to clone.
@@ -48,10 +44,7 @@ use crate::store::Store;
 pub struct App(Arc<Inner>);
 
 pub struct Inner {
-    store: Store,
-    /// Studies by name, loaded on first use.
-    studies: RwLock<HashMap<String, Arc<Study>>>,
-    engines: Engines,
+    service: Arc<Service>,
     metrics: Metrics,
     inflight: InFlight,
     /// SHA-256 of the bearer token, when one is required.
@@ -67,50 +60,31 @@ impl Deref for App {
 
 impl App {
     pub fn new(store: Store, token: Option<&str>) -> App {
+        App::with_service(Arc::new(Service::new(store)), token)
+    }
+
+    pub fn with_service(service: Arc<Service>, token: Option<&str>) -> App {
         App(Arc::new(Inner {
-            store,
-            studies: RwLock::default(),
-            engines: Engines::default(),
+            service,
             metrics: Metrics::default(),
             inflight: InFlight::default(),
             token: token.map(auth::digest),
         }))
     }
 
-    pub fn store(&self) -> &Store {
-        &self.store
+    pub fn service(&self) -> &Service {
+        &self.service
     }
 
-    /// The study, from memory or the database; 404 when there is none.
+    /// The study named in a body: a name that cannot be valid is 422, a missing study 404.
     async fn study(&self, name: &StudyName) -> Result<Arc<Study>, AppError> {
-        if let Some(study) = self.studies.read().expect("poisoned").get(name.as_str()) {
-            return Ok(study.clone());
-        }
-        let row = self
-            .store
-            .study(name.as_str())
-            .await?
-            .ok_or_else(|| studies::not_found(name.as_str()))?;
-        let study = Arc::new(Study::from_row(&row)?);
-        self.studies
-            .write()
-            .expect("poisoned")
-            .insert(row.name.clone(), study.clone());
-        Ok(study)
+        Ok(self.service.study(name.as_str()).await?)
     }
 
     /// A name in a path: one that cannot be valid names no study (404).
     async fn study_in_path(&self, name: &str) -> Result<Arc<Study>, AppError> {
         let parsed = StudyName::parse(name).map_err(|_| studies::not_found(name))?;
         self.study(&parsed).await
-    }
-
-    fn forget_study(&self, study: &Study) {
-        let mut studies = self.studies.write().expect("poisoned");
-        if studies.get(&study.name).is_some_and(|s| s.id == study.id) {
-            studies.remove(&study.name);
-        }
-        self.engines.forget(study.id);
     }
 }
 
@@ -172,22 +146,19 @@ pub async fn run(
     app: App,
     shutdown: impl Future<Output = ()> + Send + 'static,
 ) -> std::io::Result<()> {
-    let store = app.store.clone();
-    let purge = tokio::spawn(purge_idempotency(store.clone()));
+    let service = app.service.clone();
+    let purge = tokio::spawn({
+        let service = service.clone();
+        // Checks every ten minutes for Idempotency-Key answers past their lifetime.
+        async move {
+            service
+                .purge_idempotency_every(Duration::from_secs(600))
+                .await
+        }
+    });
     let result = serve::serve(listener, router(app), serve::HEADER_READ_TIMEOUT, shutdown).await;
     purge.abort();
-    store.close().await;
+    service.close().await;
     tracing::info!("stopped: every acknowledged write is on disk");
     result
-}
-
-/// Forgets Idempotency-Key answers after 24 h, checking every ten minutes.
-async fn purge_idempotency(store: Store) {
-    let mut tick = tokio::time::interval(Duration::from_secs(600));
-    loop {
-        tick.tick().await;
-        if let Err(error) = store.purge_idempotency(24 * 3600 * 1000).await {
-            tracing::warn!(%error, "could not purge old idempotency keys");
-        }
-    }
 }

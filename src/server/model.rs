@@ -10,8 +10,9 @@ use utoipa::{IntoParams, ToSchema};
 use super::domain::{parse_theta, rfc3339, Point};
 use super::error::{AppError, ErrorBody};
 use super::extract::{JsonBody, Path, Query};
-use super::studies::{study_in_body, Study};
+use super::studies::study_in_body;
 use super::App;
+use crate::service::Study;
 
 pub fn router() -> Router<App> {
     Router::new()
@@ -77,14 +78,8 @@ pub async fn recommendation(
     Query(query): Query<RecommendationQuery>,
 ) -> Result<Json<RecommendationView>, AppError> {
     let study = study_in_body(&app, &query.study).await?;
-    let rec = app
-        .engines
-        .lock(&study, &app.store)
-        .await
-        .run(|e| e.recommend())
-        .await?;
-    let stats = app.store.study_stats(study.id).await?;
-    let (cumulative_cost, _) = study.costs(&stats);
+    let report = app.service.recommend(&study).await?;
+    let (rec, cumulative_cost) = (report.recommendation, report.cumulative_cost);
     Ok(Json(RecommendationView {
         theta: rec.theta,
         mean: rec.mean,
@@ -164,12 +159,7 @@ pub async fn predict(
     let req = body.value;
     let study = study_in_body(&app, &req.study).await?;
     let points = points(&study, req.points)?;
-    let (mean, variance) = app
-        .engines
-        .lock(&study, &app.store)
-        .await
-        .run(move |e| e.predict(&points))
-        .await?;
+    let (mean, variance) = app.service.predict(&study, points).await?;
     Ok(Json(PredictResponse { mean, variance }))
 }
 
@@ -231,10 +221,8 @@ pub async fn acquisition(
         ),
     };
     let (gis, gis_per_cost) = app
-        .engines
-        .lock(&study, &app.store)
-        .await
-        .run(move |e| e.acquisition(&points, discretization.as_deref()))
+        .service
+        .acquisition(&study, points, discretization)
         .await?;
     Ok(Json(AcquisitionResponse { gis, gis_per_cost }))
 }
@@ -277,13 +265,8 @@ pub async fn model(
     Path(name): Path<String>,
 ) -> Result<Json<ModelView>, AppError> {
     let study = app.study_in_path(&name).await?;
-    let m = app
-        .engines
-        .lock(&study, &app.store)
-        .await
-        .run(|e| e.model())
-        .await?;
-    let fitted_at = app.store.latest_fit_at(study.id).await?.map(rfc3339);
+    let (m, fitted_at) = app.service.model(&study).await?;
+    let fitted_at = fitted_at.map(rfc3339);
     Ok(Json(ModelView {
         prior_mean: m.prior_mean,
         signal_variance: m.signal_variance,

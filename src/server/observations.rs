@@ -117,7 +117,7 @@ pub async fn list(
             format!("limit = {limit} must be at least 1"),
         ));
     }
-    let rows = app.store.observations(study.id, query.after, limit).await?;
+    let rows = app.service.observations(&study, query.after, limit).await?;
     Ok(match query.format.unwrap_or_default() {
         Format::Csv => {
             let params: Vec<String> = study.config.space.iter().map(|p| p.name.clone()).collect();

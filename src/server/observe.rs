@@ -14,8 +14,9 @@ use super::domain::{Point, Score};
 use super::error::{AppError, ErrorBody};
 use super::extract::JsonBody;
 use super::idempotency::{self, answer};
-use super::studies::{study_in_body, Study};
+use super::studies::study_in_body;
 use super::App;
+use crate::service::{Observe, Study};
 use crate::store::{Answer, Import, ObserveResult, ResultIn};
 
 pub fn router() -> Router<App> {
@@ -61,12 +62,6 @@ pub struct ObserveResponse {
     pub observations: Vec<i64>,
     /// Observations of the study when they were stored.
     pub n: i64,
-}
-
-/// What an observe post means, once checked against the study.
-enum Observe {
-    Trial { trial: i64, results: Vec<ResultIn> },
-    Import(Import),
 }
 
 fn form_error(message: &str) -> AppError {
@@ -176,14 +171,9 @@ pub async fn observe(
     if let idempotency::Begin::Replay(response) = begin {
         return Ok(response);
     }
-    let idem = begin.idem(render);
-    let written = match observe {
-        Observe::Trial { trial, results } => {
-            app.store
-                .observe_trial(study.id, trial, results, idem)
-                .await
-        }
-        Observe::Import(import) => app.store.import(study.id, import, idem).await,
-    }?;
+    let written = app
+        .service
+        .observe(&study, observe, begin.idem(render))
+        .await?;
     Ok(idempotency::finish(written, render))
 }

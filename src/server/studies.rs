@@ -15,66 +15,17 @@ use super::error::{AppError, ErrorBody};
 use super::extract::{JsonBody, Path};
 use super::idempotency::{self, answer};
 use super::App;
-use crate::rl::Task;
-use crate::space::{Goal, Param, Space, Strategy, StudySpec};
-use crate::store::{StudyCreated, StudyRow, StudyStats, TrialStatus};
+use crate::service::{
+    BudgetCost, GoalName, ParamSpec, ServiceError, StrategyName, Study, StudyConfig, StudySummary,
+    TaskName,
+};
+use crate::space::{Param, Space, StudySpec};
+use crate::store::{StudyCreated, TrialStatus};
 
 pub fn router() -> Router<App> {
     Router::new()
         .route("/studies", post(create).get(list))
         .route("/studies/{name}", get(show).delete(delete))
-}
-
-/// One coordinate of the box Θ.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct ParamSpec {
-    #[schema(min_length = 1)]
-    pub name: String,
-    /// Bounds lie within ±1e100 and high − low ≥ 1e-100.
-    #[schema(minimum = -1e100, maximum = 1e100)]
-    pub low: f64,
-    #[schema(minimum = -1e100, maximum = 1e100)]
-    pub high: f64,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ToSchema)]
-#[serde(rename_all = "lowercase")]
-pub enum GoalName {
-    Minimize,
-    Maximize,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ToSchema, Default)]
-#[serde(rename_all = "lowercase")]
-pub enum StrategyName {
-    #[default]
-    Besd,
-    Ei,
-    Lcb,
-    Hyperband,
-    Random,
-}
-
-/// A simulated task the study optimises (DESIGN §5), for `besd worker` and pictures.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ToSchema)]
-#[serde(rename_all = "lowercase")]
-pub enum TaskName {
-    Gw10,
-    Gw20,
-    Key,
-    Mc,
-}
-
-impl TaskName {
-    pub fn task(self) -> Task {
-        match self {
-            TaskName::Gw10 => Task::Gw10,
-            TaskName::Gw20 => Task::Gw20,
-            TaskName::Key => Task::Key,
-            TaskName::Mc => Task::Mc,
-        }
-    }
 }
 
 /// POST /studies.
@@ -107,59 +58,10 @@ pub struct CreateStudy {
     pub task: Option<TaskName>,
 }
 
-/// A study's specification with every default filled in (what identical creates compare).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
-pub struct StudyConfig {
-    pub name: String,
-    pub space: Vec<ParamSpec>,
-    pub budgets: Vec<u64>,
-    pub costs: Vec<f64>,
-    pub goal: GoalName,
-    pub strategy: StrategyName,
-    pub initial_design: usize,
-    pub seed: u64,
-    pub lease_seconds: u64,
-    pub checkpoints: bool,
-    pub task: Option<TaskName>,
-}
-
-impl StudyConfig {
-    fn spec(&self) -> Result<StudySpec, AppError> {
-        let params = self
-            .space
-            .iter()
-            .map(|p| Param {
-                name: p.name.clone(),
-                low: p.low,
-                high: p.high,
-            })
-            .collect();
-        let space = Space::new(params, self.budgets.clone(), Some(self.costs.clone()))?;
-        let goal = match self.goal {
-            GoalName::Minimize => Goal::Minimize,
-            GoalName::Maximize => Goal::Maximize,
-        };
-        let strategy = match self.strategy {
-            StrategyName::Besd => Strategy::Besd,
-            StrategyName::Ei => Strategy::Ei,
-            StrategyName::Lcb => Strategy::Lcb,
-            StrategyName::Hyperband => Strategy::Hyperband,
-            StrategyName::Random => Strategy::Random,
-        };
-        Ok(StudySpec::new(
-            space,
-            goal,
-            strategy,
-            self.initial_design,
-            self.seed,
-            self.checkpoints,
-        )?)
-    }
-}
-
 impl CreateStudy {
-    fn parse(self) -> Result<(StudyName, StudyConfig, StudySpec), AppError> {
-        let name = StudyName::parse(&self.name)?;
+    /// The configuration with every default filled in, checked as the engine will use it.
+    fn parse(self) -> Result<StudyConfig, AppError> {
+        StudyName::parse(&self.name)?;
         // Space::new fills in and checks the costs; keep its answer as the canonical one.
         let params: Vec<Param> = self
             .space
@@ -186,87 +88,9 @@ impl CreateStudy {
             checkpoints: self.checkpoints.unwrap_or(false),
             task: self.task,
         };
-        let spec = config.spec()?;
-        Ok((name, config, spec))
+        config.spec()?;
+        Ok(config)
     }
-}
-
-/// A study as the server holds it in memory: valid by construction.
-#[derive(Debug)]
-pub struct Study {
-    pub id: i64,
-    pub name: String,
-    pub config: StudyConfig,
-    pub spec: StudySpec,
-    pub created_at: i64,
-}
-
-impl Study {
-    pub fn from_row(row: &StudyRow) -> Result<Study, AppError> {
-        let config: StudyConfig = serde_json::from_str(&row.spec)
-            .map_err(|e| AppError::internal(format!("stored study spec is unreadable: {e}")))?;
-        let spec = config.spec()?;
-        Ok(Study {
-            id: row.id,
-            name: row.name.clone(),
-            config,
-            spec,
-            created_at: row.created_at,
-        })
-    }
-
-    /// What one experiment at budget τ costs (0 for a τ that is not a budget).
-    pub fn cost_of(&self, tau: u64) -> f64 {
-        let c = &self.config;
-        c.budgets
-            .iter()
-            .position(|&b| b == tau)
-            .map_or(0.0, |i| c.costs[i])
-    }
-
-    pub fn lease_seconds(&self) -> i64 {
-        self.config.lease_seconds as i64
-    }
-
-    /// Cost spent: each completed trial once at its budget's cost, each import at its own.
-    pub fn costs(&self, stats: &StudyStats) -> (f64, Vec<BudgetCost>) {
-        let budgets = &self.config.budgets;
-        let mut by_budget: Vec<BudgetCost> = budgets
-            .iter()
-            .zip(&self.config.costs)
-            .map(|(&tau, &unit)| BudgetCost {
-                tau,
-                unit_cost: unit,
-                completed_trials: 0,
-                imports: 0,
-                cost: 0.0,
-            })
-            .collect();
-        for &(tau, n) in &stats.completed_by_tau {
-            if let Some(b) = by_budget.iter_mut().find(|b| b.tau == tau) {
-                b.completed_trials = n;
-            }
-        }
-        for &(tau, n) in &stats.imports_by_tau {
-            if let Some(b) = by_budget.iter_mut().find(|b| b.tau == tau) {
-                b.imports = n;
-            }
-        }
-        for b in &mut by_budget {
-            b.cost = b.unit_cost * (b.completed_trials + b.imports) as f64;
-        }
-        (by_budget.iter().map(|b| b.cost).sum(), by_budget)
-    }
-}
-
-/// What one budget has cost so far.
-#[derive(Debug, Clone, Serialize, ToSchema)]
-pub struct BudgetCost {
-    pub tau: u64,
-    pub unit_cost: f64,
-    pub completed_trials: i64,
-    pub imports: i64,
-    pub cost: f64,
 }
 
 /// Trials by state.
@@ -295,9 +119,9 @@ pub struct StudyView {
 }
 
 impl StudyView {
-    pub fn new(study: &Study, n_observations: i64, stats: &StudyStats) -> Self {
+    pub fn new(summary: &StudySummary) -> Self {
         let mut trials = TrialCounts::default();
-        for &(status, n) in &stats.trials {
+        for &(status, n) in &summary.stats.trials {
             let slot = match status {
                 TrialStatus::Queued => &mut trials.queued,
                 TrialStatus::Pending => &mut trials.pending,
@@ -308,14 +132,14 @@ impl StudyView {
             };
             *slot = n;
         }
-        let (cumulative_cost, cost_by_budget) = study.costs(stats);
+        let study = &summary.study;
         StudyView {
             config: study.config.clone(),
             created_at: rfc3339(study.created_at),
-            n_observations,
+            n_observations: summary.n_observations,
             trials,
-            cumulative_cost,
-            cost_by_budget,
+            cumulative_cost: summary.ledger.total(),
+            cost_by_budget: summary.ledger.by_budget().to_vec(),
         }
     }
 }
@@ -327,12 +151,9 @@ pub struct StudyList {
 
 fn render_created(created: &StudyCreated) -> crate::store::Answer {
     let status = if created.created { 201 } else { 200 };
-    match Study::from_row(&created.study) {
-        Ok(study) => answer(
-            status,
-            &StudyView::new(&study, created.study.n_observations, &created.stats),
-        ),
-        Err(e) => answer(500, &e.message),
+    match StudySummary::of_created(created) {
+        Ok(summary) => answer(status, &StudyView::new(&summary)),
+        Err(e) => answer(500, &e.to_string()),
     }
 }
 
@@ -355,15 +176,14 @@ pub async fn create(
     headers: HeaderMap,
     body: JsonBody<CreateStudy>,
 ) -> Result<Response, AppError> {
-    let (name, config, _spec) = body.value.parse()?;
+    let config = body.value.parse()?;
     let begin = idempotency::begin(&app, "POST /studies", &headers, &body.raw).await?;
     if let idempotency::Begin::Replay(response) = begin {
         return Ok(response);
     }
-    let spec = serde_json::to_string(&config).expect("configs serialise");
     let written = app
-        .store
-        .create_study(name.as_str().to_string(), spec, begin.idem(render_created))
+        .service
+        .create_study(&config, begin.idem(render_created))
         .await?;
     Ok(idempotency::finish(written, render_created))
 }
@@ -376,13 +196,10 @@ pub async fn create(
     ),
     security((), ("bearer" = [])))]
 pub async fn list(State(app): State<App>) -> Result<Json<StudyList>, AppError> {
-    let mut studies = Vec::new();
-    for row in app.store.studies().await? {
-        let study = Study::from_row(&row)?;
-        let stats = app.store.study_stats(row.id).await?;
-        studies.push(StudyView::new(&study, row.n_observations, &stats));
-    }
-    Ok(Json(StudyList { studies }))
+    let studies = app.service.studies().await?;
+    Ok(Json(StudyList {
+        studies: studies.iter().map(StudyView::new).collect(),
+    }))
 }
 
 #[utoipa::path(get, operation_id = "get_study", path = "/studies/{name}", tag = "studies",
@@ -399,13 +216,8 @@ pub async fn show(
     Path(name): Path<String>,
 ) -> Result<Json<StudyView>, AppError> {
     let study = app.study_in_path(&name).await?;
-    let row = app
-        .store
-        .study(&study.name)
-        .await?
-        .ok_or_else(|| not_found(&name))?;
-    let stats = app.store.study_stats(study.id).await?;
-    Ok(Json(StudyView::new(&study, row.n_observations, &stats)))
+    let summary = app.service.summary(&study).await?;
+    Ok(Json(StudyView::new(&summary)))
 }
 
 #[utoipa::path(delete, operation_id = "delete_study", path = "/studies/{name}", tag = "studies",
@@ -422,9 +234,7 @@ pub async fn delete(
     Path(name): Path<String>,
 ) -> Result<StatusCode, AppError> {
     let study = app.study_in_path(&name).await?;
-    app.forget_study(&study);
-    if app.store.delete_study(study.name.clone()).await? {
-        app.forget_study(&study);
+    if app.service.delete_study(&study).await? {
         Ok(StatusCode::NO_CONTENT)
     } else {
         Err(not_found(&name))
@@ -432,7 +242,7 @@ pub async fn delete(
 }
 
 pub fn not_found(name: &str) -> AppError {
-    AppError::not_found("study_not_found", format!("no study named {name:?}"))
+    ServiceError::StudyNotFound(name.to_string()).into()
 }
 
 /// Names in bodies must be valid (422); then they must exist (404).

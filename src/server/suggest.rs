@@ -2,8 +2,6 @@
 //! ones from the engine. One study's suggestions are serialised by its engine lock, so
 //! concurrent callers get different trials.
 
-use std::time::Instant;
-
 use axum::extract::State;
 use axum::http::HeaderMap;
 use axum::response::Response;
@@ -18,8 +16,7 @@ use super::extract::JsonBody;
 use super::idempotency::{self, answer};
 use super::studies::study_in_body;
 use super::App;
-use crate::engine::{Phase, Trial, TrialState};
-use crate::store::{Answer, Handout, NewTrial, TrialRow, TrialStatus};
+use crate::store::{Answer, TrialRow};
 
 pub fn router() -> Router<App> {
     Router::new().route("/suggest", post(suggest))
@@ -80,21 +77,6 @@ fn render(trials: &Vec<TrialRow>) -> Answer {
     answer(200, &SuggestResponse { trials })
 }
 
-/// How the engine sees a stored trial: queued and live trials are still to come.
-fn engine_trial(row: TrialRow) -> Trial {
-    let state = match row.status {
-        TrialStatus::Queued | TrialStatus::Pending => TrialState::Pending,
-        TrialStatus::Complete => TrialState::Complete,
-        TrialStatus::Abandoned | TrialStatus::Failed | TrialStatus::Expired => TrialState::Dead,
-    };
-    Trial {
-        theta: row.theta,
-        tau: row.tau,
-        tag: row.tag,
-        state,
-    }
-}
-
 #[utoipa::path(post, path = "/suggest", tag = "trials", request_body = SuggestRequest,
     params(("Idempotency-Key" = Option<String>, Header, description = "retry-safe key: 1 to 255 visible ASCII characters", pattern = "^[!-~]{1,255}$")),
     responses(
@@ -135,51 +117,12 @@ pub async fn suggest(
         return Ok(response);
     }
 
-    let mut engine = app.engines.lock(&study, &app.store).await;
-    let mut items = Vec::with_capacity(count);
-    if let Some(worker) = &worker {
-        for t in app.store.held_trials(study.id, worker, count).await? {
-            items.push(Handout::Held(t.id));
-        }
-    }
-    if items.len() < count {
-        for t in app
-            .store
-            .queued_trials(study.id, count - items.len())
-            .await?
-        {
-            items.push(Handout::Queued(t.id));
-        }
-    }
-    let need = count - items.len();
-    if need > 0 {
-        let trials: Vec<Trial> = app
-            .store
-            .all_trials(study.id)
-            .await?
-            .into_iter()
-            .map(engine_trial)
-            .collect();
-        let start = Instant::now();
-        let suggestions = engine.run(move |e| e.suggest(need, &trials)).await?;
-        app.metrics.record_suggest(start.elapsed());
-        items.extend(suggestions.into_iter().map(|s| {
-            Handout::New(NewTrial {
-                theta: s.theta,
-                tau: s.tau,
-                phase: match s.phase {
-                    Phase::Initial => "initial",
-                    Phase::Model => "model",
-                },
-                acquisition: s.acquisition.filter(|a| a.is_finite()),
-                tag: s.tag,
-            })
-        }));
-    }
-    let written = app
-        .store
-        .hand_out(study.id, worker, lease, items, begin.idem(render))
+    let suggested = app
+        .service
+        .suggest(&study, worker, count, lease, begin.idem(render))
         .await?;
-    drop(engine);
-    Ok(idempotency::finish(written, render))
+    if let Some(time) = suggested.model_time {
+        app.metrics.record_suggest(time);
+    }
+    Ok(idempotency::finish(suggested.trials, render))
 }

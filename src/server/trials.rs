@@ -1,8 +1,6 @@
 //! Trials: enqueue the user's own, list a study's, and the lease's heartbeat, abandon and
 //! fail.
 
-use std::collections::HashMap;
-
 use axum::extract::State;
 use axum::http::HeaderMap;
 use axum::response::Response;
@@ -17,6 +15,7 @@ use super::extract::{JsonBody, Path, Query};
 use super::idempotency::{self, answer};
 use super::studies::study_in_body;
 use super::App;
+use crate::service::TrialWithResults;
 use crate::store::{Answer, LeaseChange, ObservationRow, TrialFilter, TrialRow, TrialStatus};
 
 pub fn router() -> Router<App> {
@@ -127,9 +126,10 @@ impl TrialView {
     }
 }
 
-async fn view(app: &App, trial: TrialRow) -> Result<TrialView, AppError> {
-    let results = app.store.results_of(&[trial.id]).await?;
-    Ok(TrialView::new(&trial, &results))
+impl From<&TrialWithResults> for TrialView {
+    fn from(t: &TrialWithResults) -> Self {
+        TrialView::new(&t.trial, &t.results)
+    }
 }
 
 /// POST /trials: a trial the user chose; the next /suggest hands it out first.
@@ -173,21 +173,15 @@ pub async fn enqueue(
         return Ok(response);
     }
     let written = app
-        .store
-        .enqueue_trial(
-            study.id,
-            point.theta,
-            point.tau,
-            study.lease_seconds(),
-            begin.idem(render_enqueued),
-        )
+        .service
+        .enqueue(&study, point.theta, point.tau, begin.idem(render_enqueued))
         .await?;
     Ok(idempotency::finish(written, render_enqueued))
 }
 
 async fn change(app: &App, id: i64, change: LeaseChange) -> Result<Json<TrialView>, AppError> {
-    let trial = app.store.change_lease(id, change).await?;
-    Ok(Json(view(app, trial).await?))
+    let trial = app.service.change_lease(id, change).await?;
+    Ok(Json((&trial).into()))
 }
 
 #[utoipa::path(post, operation_id = "heartbeat_trial", path = "/trials/{id}/heartbeat", tag = "trials",
@@ -309,18 +303,8 @@ pub async fn list(
         after: query.after,
         limit,
     };
-    let rows = app.store.list_trials(study.id, filter).await?;
-    let ids: Vec<i64> = rows.iter().map(|t| t.id).collect();
-    let mut results: HashMap<i64, Vec<ObservationRow>> = HashMap::new();
-    for o in app.store.results_of(&ids).await? {
-        results
-            .entry(o.trial_id.unwrap_or_default())
-            .or_default()
-            .push(o);
-    }
-    let trials = rows
-        .iter()
-        .map(|t| TrialView::new(t, results.get(&t.id).map_or(&[], Vec::as_slice)))
-        .collect();
-    Ok(Json(TrialList { trials }))
+    let trials = app.service.trials(&study, filter).await?;
+    Ok(Json(TrialList {
+        trials: trials.iter().map(TrialView::from).collect(),
+    }))
 }

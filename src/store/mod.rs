@@ -126,9 +126,9 @@ impl Store {
             .await?)
     }
 
-    /// Forgets Idempotency-Key answers older than `max_age_ms`.
-    pub async fn purge_idempotency(&self, max_age_ms: i64) -> StoreResult<u64> {
-        let before = now_ms() - max_age_ms;
+    /// Forgets the Idempotency-Key answers past their lifetime.
+    pub async fn purge_idempotency(&self) -> StoreResult<u64> {
+        let before = now_ms() - idempotency::KEEP_MS;
         self.writer
             .run(move |c| idempotency::purge(c, before))
             .await

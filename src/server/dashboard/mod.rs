@@ -17,8 +17,8 @@ use utoipa::IntoParams;
 
 use super::error::{AppError, ErrorBody};
 use super::extract::{Path, Query};
-use super::studies::Study;
 use super::App;
+use crate::service::Study;
 use data::{Plane, Snapshot};
 use pages::{IndexRow, Pictures};
 
@@ -93,12 +93,10 @@ async fn favicon() -> Response {
     security((), ("bearer" = [])))]
 pub async fn index(State(app): State<App>) -> Result<Response, AppError> {
     let mut rows = Vec::new();
-    for row in app.store.studies().await? {
-        let study = Study::from_row(&row)?;
-        let stats = app.store.study_stats(row.id).await?;
+    for summary in app.service.studies().await? {
         rows.push(IndexRow {
-            view: super::studies::StudyView::new(&study, row.n_observations, &stats),
-            last: app.store.last_recommendation(row.id).await?,
+            view: super::studies::StudyView::new(&summary),
+            last: app.service.last_recommendation(&summary.study).await?,
         });
     }
     Ok(html(pages::index(&rows)))
@@ -122,8 +120,6 @@ pub async fn dashboard(
 ) -> Result<Response, AppError> {
     let study = app.study_in_path(&name).await?;
     let plane = query.plane(&study)?;
-    // The model first: bringing it up to date records its recommendation, which the
-    // snapshot then includes.
     let rec = data::recommendation(&app, &study).await?;
     let snap = Snapshot::read(&app, &study).await?;
     let pictures = Pictures {

@@ -9,8 +9,7 @@ use std::sync::{Arc, Mutex};
 
 use tokio::sync::{Mutex as AsyncMutex, OwnedMutexGuard};
 
-use super::error::AppError;
-use super::studies::Study;
+use super::{model_pool, ServiceError, ServiceResult, Study};
 use crate::engine::{Engine, EngineError, Fit, Observation};
 use crate::store::Store;
 
@@ -62,7 +61,7 @@ impl Engines {
 impl EngineGuard {
     /// Brings the engine up to date with the database: built on first use, then fed the
     /// observations stored since.
-    async fn sync(&mut self) -> Result<(), AppError> {
+    async fn sync(&mut self) -> ServiceResult<()> {
         let slot = &mut *self.slot;
         let fresh = slot.engine.is_none();
         if fresh {
@@ -109,27 +108,47 @@ impl EngineGuard {
         Ok(())
     }
 
-    /// Runs CPU work on the engine off the async runtime, then persists the fits it made and,
-    /// when the model changed (new observations or a refit), what it now recommends.
-    pub async fn run<R, F>(&mut self, work: F) -> Result<R, AppError>
+    /// Runs CPU work on the engine on the model pool, off the async runtime. It writes
+    /// nothing: fits the work makes wait in the engine for the next `save_model`.
+    pub async fn run<R, F>(&mut self, work: F) -> ServiceResult<R>
     where
         R: Send + 'static,
         F: FnOnce(&mut Engine) -> Result<R, EngineError> + Send + 'static,
     {
         self.sync().await?;
         let mut engine = self.slot.engine.take().expect("synced");
-        let recorded = self.slot.recorded;
-        let joined = super::compute::run(move || {
+        let joined = model_pool::run(move || {
             let result = work(&mut engine);
-            let fits = engine.take_new_fits();
-            let changed = engine.n() != recorded || !fits.is_empty();
-            let design = changed.then(|| engine.recommended_design().ok()).flatten();
-            (engine, result, fits, design)
+            (engine, result)
         })
         .await;
         // A panic loses the engine; the next request rebuilds it from the database.
-        let (engine, result, fits, design) =
-            joined.map_err(|e| AppError::internal(format!("the model computation failed: {e}")))?;
+        let (engine, result) = joined.map_err(failed)?;
+        self.slot.engine = Some(engine);
+        Ok(result?)
+    }
+
+    /// The explicit save step: stores the fits the engine made since the last save and,
+    /// when the model changed since the recommendation last recorded (new observations or a
+    /// refit), what it recommends now. Fits are a pure function of the history (seeded
+    /// from (seed, n)), so one that waits here until the next save is remade identically
+    /// by a server restarted in between: saving them spares the refit, it is not what makes
+    /// a restarted server answer the same.
+    pub async fn save_model(&mut self) -> ServiceResult<()> {
+        self.sync().await?;
+        let mut engine = self.slot.engine.take().expect("synced");
+        let recorded = self.slot.recorded;
+        let joined = model_pool::run(move || {
+            let mut fits = engine.take_new_fits();
+            let changed = engine.n() != recorded || !fits.is_empty();
+            let design = changed.then(|| engine.recommended_design().ok()).flatten();
+            // The design may have needed a fit of its own: saved with it, not a step later.
+            fits.extend(engine.take_new_fits());
+            (engine, fits, design)
+        })
+        .await;
+        let (engine, fits, design) = joined.map_err(failed)?;
+        let n = engine.n();
         self.slot.engine = Some(engine);
         if !fits.is_empty() {
             let fits = fits
@@ -139,12 +158,15 @@ impl EngineGuard {
             self.store.insert_fits(self.study.id, fits).await?;
         }
         if let Some(d) = design {
-            let n = self.slot.engine.as_ref().map_or(0, Engine::n);
             self.store
                 .insert_recommendation(self.study.id, n, d.theta, d.mean, d.std)
                 .await?;
             self.slot.recorded = n;
         }
-        Ok(result?)
+        Ok(())
     }
+}
+
+fn failed(panic: model_pool::Panicked) -> ServiceError {
+    ServiceError::Internal(format!("the model computation failed: {panic}"))
 }
