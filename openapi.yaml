@@ -1951,6 +1951,7 @@ components:
       additionalProperties: false
     StateName:
       type: string
+      description: A trial's state as the outside sees it; `expired` is a pending trial past its lease.
       enum:
       - queued
       - pending

@@ -48,15 +48,8 @@ pub struct Observation {
     pub tag: Option<String>,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum TrialState {
-    /// A live lease.
-    Pending,
-    Complete,
-    /// Abandoned, failed or expired without a result.
-    Dead,
-}
+/// A trial's state: the engine waits for those still to come (`is_to_come`).
+pub use crate::trial::TrialStatus as TrialState;
 
 /// Every trial of the study, in issue order, as the server knows it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -334,7 +327,7 @@ impl Engine {
         };
         let tau_max = self.spec.space.tau_max();
         let mut post = model.post.clone();
-        for t in trials.iter().filter(|t| t.state == TrialState::Pending) {
+        for t in trials.iter().filter(|t| t.state.is_to_come()) {
             if single && t.tau != tau_max {
                 continue;
             }
@@ -387,7 +380,7 @@ impl Engine {
                     tag: t.tag.as_deref()?,
                     theta: &t.theta,
                     score,
-                    finished: t.state != TrialState::Pending,
+                    finished: !t.state.is_to_come(),
                 })
             })
             .collect();
@@ -1179,7 +1172,7 @@ mod tests {
             .collect();
         let more = e.suggest(16, &trials).unwrap();
         assert_eq!(more[0].tag.as_deref(), Some("init:5"));
-        trials.extend(more.iter().map(|s| trial(s, TrialState::Dead)));
+        trials.extend(more.iter().map(|s| trial(s, TrialState::Abandoned)));
         // Same inputs, same answer.
         assert_eq!(
             e.suggest(2, &trials).unwrap(),

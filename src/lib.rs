@@ -1,6 +1,6 @@
 //! besd — Bayesian exploratory subgoal design as a service.
 //!
-//! The pure, synchronous core (`space`, `gp`, `acquisition`, `optimize`, `engine`, `rl`) knows
+//! The pure, synchronous core (`space`, `gp`, `acquisition`, `optimize`, `engine`, `trial`, `rl`) knows
 //! nothing of HTTP or SQL. `service` is the application layer over it and `store` (SQL only);
 //! `server` turns HTTP requests into service calls, and `cli` wires the commands of the
 //! `besd` binary.
@@ -18,4 +18,5 @@ pub mod server;
 pub mod service;
 pub mod space;
 pub mod store;
+pub mod trial;
 pub mod worker;

@@ -27,46 +27,6 @@ pub fn router() -> Router<App> {
         .route("/studies/{name}/trials", get(list))
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ToSchema)]
-#[serde(rename_all = "lowercase")]
-pub enum StateName {
-    /// Enqueued with POST /trials, not handed out yet.
-    Queued,
-    /// Handed out, lease live.
-    Pending,
-    Complete,
-    Abandoned,
-    Failed,
-    /// Handed out, lease passed without a result at its budget.
-    Expired,
-}
-
-impl From<TrialStatus> for StateName {
-    fn from(s: TrialStatus) -> Self {
-        match s {
-            TrialStatus::Queued => StateName::Queued,
-            TrialStatus::Pending => StateName::Pending,
-            TrialStatus::Complete => StateName::Complete,
-            TrialStatus::Abandoned => StateName::Abandoned,
-            TrialStatus::Failed => StateName::Failed,
-            TrialStatus::Expired => StateName::Expired,
-        }
-    }
-}
-
-impl From<StateName> for TrialStatus {
-    fn from(s: StateName) -> Self {
-        match s {
-            StateName::Queued => TrialStatus::Queued,
-            StateName::Pending => TrialStatus::Pending,
-            StateName::Complete => TrialStatus::Complete,
-            StateName::Abandoned => TrialStatus::Abandoned,
-            StateName::Failed => TrialStatus::Failed,
-            StateName::Expired => TrialStatus::Expired,
-        }
-    }
-}
-
 /// One result a trial reported.
 #[derive(Debug, Clone, Serialize, ToSchema)]
 pub struct TrialResult {
@@ -82,7 +42,7 @@ pub struct TrialView {
     pub study: String,
     pub theta: Vec<f64>,
     pub tau: u64,
-    pub state: StateName,
+    pub state: TrialStatus,
     /// "initial", "model" or "user".
     pub phase: String,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -105,7 +65,7 @@ impl TrialView {
             study: t.study.clone(),
             theta: t.theta.clone(),
             tau: t.tau,
-            state: t.status.into(),
+            state: t.status,
             phase: t.phase.clone(),
             acquisition: t.acquisition,
             worker: t.worker.clone(),
@@ -262,7 +222,7 @@ pub async fn fail(
 #[into_params(parameter_in = Query)]
 pub struct TrialsQuery {
     /// Only trials in this state.
-    pub state: Option<StateName>,
+    pub state: Option<TrialStatus>,
     /// Only trials with a larger id (pagination).
     pub after: Option<i64>,
     /// At most this many (1–10000, default 1000).
@@ -299,7 +259,7 @@ pub async fn list(
         ));
     }
     let filter = TrialFilter {
-        status: query.state.map(Into::into),
+        status: query.state,
         after: query.after,
         limit,
     };

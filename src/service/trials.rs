@@ -6,10 +6,9 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use super::{Service, ServiceResult, Study};
-use crate::engine::{Phase, Trial, TrialState};
+use crate::engine::{Phase, Trial};
 use crate::store::{
-    Handout, Idem, LeaseChange, NewTrial, ObservationRow, TrialFilter, TrialRow, TrialStatus,
-    Written,
+    Handout, Idem, LeaseChange, NewTrial, ObservationRow, TrialFilter, TrialRow, Written,
 };
 
 /// A suggestion's trials, and how long the engine took to choose the new ones.
@@ -27,18 +26,12 @@ pub struct TrialWithResults {
     pub results: Vec<ObservationRow>,
 }
 
-/// How the engine sees a stored trial: queued and live trials are still to come.
 fn engine_trial(row: TrialRow) -> Trial {
-    let state = match row.status {
-        TrialStatus::Queued | TrialStatus::Pending => TrialState::Pending,
-        TrialStatus::Complete => TrialState::Complete,
-        TrialStatus::Abandoned | TrialStatus::Failed | TrialStatus::Expired => TrialState::Dead,
-    };
     Trial {
         theta: row.theta,
         tau: row.tau,
         tag: row.tag,
-        state,
+        state: row.status,
     }
 }
 

@@ -26,11 +26,10 @@ use sqlx::sqlite::{
 use sqlx::{ConnectOptions, Connection, SqliteConnection};
 use tokio::task::spawn_blocking;
 
+pub use crate::trial::TrialStatus;
 pub use idempotency::{Answer, Idem, IdemKey, Written};
 pub use observations::{Import, ObserveResult, ResultIn};
-pub use rows::{
-    now_ms, FitRow, ObservationRow, RecommendationRow, StudyRow, StudyStats, TrialRow, TrialStatus,
-};
+pub use rows::{now_ms, FitRow, ObservationRow, RecommendationRow, StudyRow, StudyStats, TrialRow};
 pub use studies::StudyCreated;
 pub use trials::{Handout, LeaseChange, NewTrial, TrialFilter};
 

@@ -5,9 +5,10 @@ use rusqlite::{params, Connection, OptionalExtension};
 use serde::{Deserialize, Serialize};
 
 use super::idempotency::{self, Idem, Written};
-use super::rows::{now_ms, theta_json, ObservationRow, TrialStatus};
+use super::rows::{now_ms, theta_json, ObservationRow};
 use super::trials::by_id;
 use super::{Store, StoreError, StoreResult};
+use crate::trial::TrialStatus;
 
 /// One result of a trial at budget `tau`.
 #[derive(Debug, Clone, PartialEq)]

@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 use sqlx::sqlite::{Sqlite, SqliteRow};
 
 use super::{StoreError, StoreResult};
+use crate::trial::TrialStatus;
 
 /// A value both drivers can read out of a column.
 pub(super) trait Column:
@@ -74,52 +75,6 @@ impl StudyRow {
     }
 }
 
-/// A trial's state as the outside sees it. `Expired` is a pending trial past its lease.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum TrialStatus {
-    Queued,
-    Pending,
-    Complete,
-    Abandoned,
-    Failed,
-    Expired,
-}
-
-impl TrialStatus {
-    pub const ALL: [TrialStatus; 6] = [
-        TrialStatus::Queued,
-        TrialStatus::Pending,
-        TrialStatus::Complete,
-        TrialStatus::Abandoned,
-        TrialStatus::Failed,
-        TrialStatus::Expired,
-    ];
-
-    pub fn as_str(self) -> &'static str {
-        match self {
-            TrialStatus::Queued => "queued",
-            TrialStatus::Pending => "pending",
-            TrialStatus::Complete => "complete",
-            TrialStatus::Abandoned => "abandoned",
-            TrialStatus::Failed => "failed",
-            TrialStatus::Expired => "expired",
-        }
-    }
-
-    fn stored(text: &str, lease_expires_at: Option<i64>, now: i64) -> StoreResult<Self> {
-        Ok(match text {
-            "queued" => TrialStatus::Queued,
-            "pending" if lease_expires_at.is_some_and(|t| t <= now) => TrialStatus::Expired,
-            "pending" => TrialStatus::Pending,
-            "complete" => TrialStatus::Complete,
-            "abandoned" => TrialStatus::Abandoned,
-            "failed" => TrialStatus::Failed,
-            other => return Err(StoreError::Unavailable(format!("corrupt state {other:?}"))),
-        })
-    }
-}
-
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct TrialRow {
     pub id: i64,
@@ -152,7 +107,8 @@ impl TrialRow {
             study: row.get::<Option<String>>("study")?.unwrap_or_default(),
             theta: theta_from(&row.get::<String>("theta")?)?,
             tau: tau as u64,
-            status: TrialStatus::stored(&state, lease_expires_at, now)?,
+            status: TrialStatus::at(&state, lease_expires_at, now)
+                .ok_or_else(|| StoreError::Unavailable(format!("corrupt state {state:?}")))?,
             phase: row.get("phase")?,
             acquisition: row.get("acquisition")?,
             tag: row.get("tag")?,

@@ -7,8 +7,9 @@ use sqlx::sqlite::{Sqlite, SqliteArguments};
 use sqlx::SqliteConnection;
 
 use super::idempotency::{self, Idem, Written};
-use super::rows::{now_ms, Column, Columns, StudyRow, StudyStats, TrialStatus};
+use super::rows::{now_ms, Column, Columns, StudyRow, StudyStats};
 use super::{Store, StoreError, StoreResult};
+use crate::trial::TrialStatus;
 
 /// The study, and whether this request created it (201) or found it identical (200).
 #[derive(Debug, Clone)]

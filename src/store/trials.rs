@@ -4,8 +4,9 @@
 use rusqlite::{params, Connection, OptionalExtension};
 
 use super::idempotency::{self, Idem, Written};
-use super::rows::{now_ms, theta_json, TrialRow, TrialStatus};
+use super::rows::{now_ms, theta_json, TrialRow};
 use super::{Store, StoreError, StoreResult};
+use crate::trial::TrialStatus;
 
 /// A trial the engine chose.
 #[derive(Debug, Clone)]
