@@ -9,6 +9,7 @@ pub mod acquisition;
 pub mod cli;
 pub mod design;
 pub mod engine;
+pub mod error_code;
 pub mod experiment;
 pub mod gp;
 pub mod optimize;

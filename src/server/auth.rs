@@ -3,6 +3,7 @@
 //! length leaks through timing. Browsers, which cannot send the header, may read (GET) with
 //! the dashboard's session cookie instead.
 
+use crate::error_code::ErrorCode;
 use axum::extract::{Request, State};
 use axum::http::{header, Method, StatusCode};
 use axum::middleware::Next;
@@ -46,7 +47,7 @@ pub async fn require_token(State(app): State<App>, request: Request, next: Next)
     } else {
         AppError::new(
             StatusCode::UNAUTHORIZED,
-            "unauthorized",
+            ErrorCode::Unauthorized,
             "this server needs Authorization: Bearer <token>",
         )
         .into_response()

@@ -1,6 +1,7 @@
 //! Values parsed once from requests: after construction they are valid, so handlers and the
 //! store never check them again.
 
+use crate::error_code::ErrorCode;
 use time::format_description::well_known::Rfc3339;
 use time::OffsetDateTime;
 
@@ -22,7 +23,7 @@ impl StudyName {
             Ok(StudyName(name.to_string()))
         } else {
             Err(AppError::invalid(
-                "invalid_name",
+                ErrorCode::InvalidName,
                 format!("study name {name:?} must be 1 to 64 of A-Z a-z 0-9 . _ - and not . or .."),
             ))
         }
@@ -67,14 +68,14 @@ impl Score {
     pub fn parse(y: f64, y_var: Option<f64>) -> Result<Self, AppError> {
         if !(y.is_finite() && y.abs() <= MAX_ABS_Y) {
             return Err(AppError::invalid(
-                "invalid_y",
+                ErrorCode::InvalidY,
                 format!("y = {y} must be a finite number with |y| <= 1e12"),
             ));
         }
         if let Some(v) = y_var {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(AppError::invalid(
-                    "invalid_y_var",
+                    ErrorCode::InvalidYVar,
                     format!("y_var = {v} must be a finite number >= 0"),
                 ));
             }
@@ -89,7 +90,7 @@ pub fn parse_lease(seconds: u64) -> Result<i64, AppError> {
         Ok(seconds as i64)
     } else {
         Err(AppError::invalid(
-            "invalid_lease",
+            ErrorCode::InvalidLease,
             format!("lease_seconds = {seconds} must be between 1 and 31536000"),
         ))
     }
@@ -99,7 +100,7 @@ pub fn parse_lease(seconds: u64) -> Result<i64, AppError> {
 pub fn parse_worker(worker: Option<String>) -> Result<Option<String>, AppError> {
     match worker {
         Some(w) if w.is_empty() || w.chars().count() > 200 => Err(AppError::invalid(
-            "invalid_worker",
+            ErrorCode::InvalidWorker,
             "worker must be 1 to 200 characters",
         )),
         other => Ok(other),

@@ -1,6 +1,7 @@
 //! The one error type of the HTTP layer. Every failure, axum's own rejections included,
 //! leaves as `{"error": {"code", "message"}}` with its status.
 
+use crate::error_code::ErrorCode;
 use axum::extract::rejection::{PathRejection, QueryRejection};
 use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
@@ -16,7 +17,7 @@ use crate::store::StoreError;
 #[derive(Debug, Clone)]
 pub struct AppError {
     pub status: StatusCode,
-    pub code: &'static str,
+    pub code: ErrorCode,
     pub message: String,
 }
 
@@ -35,7 +36,7 @@ pub struct ErrorDetail {
 }
 
 impl AppError {
-    pub fn new(status: StatusCode, code: &'static str, message: impl Into<String>) -> Self {
+    pub fn new(status: StatusCode, code: ErrorCode, message: impl Into<String>) -> Self {
         AppError {
             status,
             code,
@@ -43,24 +44,28 @@ impl AppError {
         }
     }
 
-    pub fn bad_request(code: &'static str, message: impl Into<String>) -> Self {
+    pub fn bad_request(code: ErrorCode, message: impl Into<String>) -> Self {
         Self::new(StatusCode::BAD_REQUEST, code, message)
     }
 
-    pub fn not_found(code: &'static str, message: impl Into<String>) -> Self {
+    pub fn not_found(code: ErrorCode, message: impl Into<String>) -> Self {
         Self::new(StatusCode::NOT_FOUND, code, message)
     }
 
-    pub fn conflict(code: &'static str, message: impl Into<String>) -> Self {
+    pub fn conflict(code: ErrorCode, message: impl Into<String>) -> Self {
         Self::new(StatusCode::CONFLICT, code, message)
     }
 
-    pub fn invalid(code: &'static str, message: impl Into<String>) -> Self {
+    pub fn invalid(code: ErrorCode, message: impl Into<String>) -> Self {
         Self::new(StatusCode::UNPROCESSABLE_ENTITY, code, message)
     }
 
     pub fn internal(message: impl Into<String>) -> Self {
-        Self::new(StatusCode::INTERNAL_SERVER_ERROR, "internal", message)
+        Self::new(
+            StatusCode::INTERNAL_SERVER_ERROR,
+            ErrorCode::Internal,
+            message,
+        )
     }
 }
 
@@ -72,7 +77,7 @@ impl From<StoreError> for AppError {
             StoreError::Invalid { code, message } => AppError::invalid(code, message),
             StoreError::Unavailable(reason) => AppError::new(
                 StatusCode::SERVICE_UNAVAILABLE,
-                "storage_unavailable",
+                ErrorCode::StorageUnavailable,
                 format!("the database cannot store or read right now ({reason}); retry later"),
             ),
         }
@@ -86,7 +91,7 @@ impl From<ServiceError> for AppError {
             ServiceError::Engine(error) => error.into(),
             ServiceError::Spec(error) => error.into(),
             ServiceError::StudyNotFound(name) => {
-                AppError::not_found("study_not_found", format!("no study named {name:?}"))
+                AppError::not_found(ErrorCode::StudyNotFound, format!("no study named {name:?}"))
             }
             ServiceError::Internal(message) => AppError::internal(message),
         }
@@ -96,9 +101,11 @@ impl From<ServiceError> for AppError {
 impl From<SpecError> for AppError {
     fn from(error: SpecError) -> Self {
         let code = match error {
-            SpecError::ThetaLength { .. } | SpecError::ThetaOutside { .. } => "invalid_theta",
-            SpecError::UnknownBudget(..) => "invalid_tau",
-            _ => "invalid_spec",
+            SpecError::ThetaLength { .. } | SpecError::ThetaOutside { .. } => {
+                ErrorCode::InvalidTheta
+            }
+            SpecError::UnknownBudget(..) => ErrorCode::InvalidTau,
+            _ => ErrorCode::InvalidSpec,
         };
         AppError::invalid(code, error.to_string())
     }
@@ -108,11 +115,13 @@ impl From<EngineError> for AppError {
     fn from(error: EngineError) -> Self {
         match error {
             EngineError::NotReady => AppError::conflict(
-                "model_not_ready",
+                ErrorCode::ModelNotReady,
                 "the study has no observation yet: post one to /observe first",
             ),
             EngineError::Invalid(spec) => spec.into(),
-            EngineError::BadValue(..) => AppError::invalid("invalid_value", error.to_string()),
+            EngineError::BadValue(..) => {
+                AppError::invalid(ErrorCode::InvalidValue, error.to_string())
+            }
         }
     }
 }
@@ -120,7 +129,7 @@ impl From<EngineError> for AppError {
 impl From<PathRejection> for AppError {
     fn from(rejection: PathRejection) -> Self {
         AppError::not_found(
-            "not_found",
+            ErrorCode::NotFound,
             format!("no such resource: {}", rejection.body_text()),
         )
     }
@@ -128,18 +137,18 @@ impl From<PathRejection> for AppError {
 
 impl From<QueryRejection> for AppError {
     fn from(rejection: QueryRejection) -> Self {
-        AppError::invalid("invalid_query", rejection.body_text())
+        AppError::invalid(ErrorCode::InvalidQuery, rejection.body_text())
     }
 }
 
 impl IntoResponse for AppError {
     fn into_response(self) -> Response {
         if self.status.is_server_error() {
-            tracing::error!(code = self.code, message = %self.message, "request failed");
+            tracing::error!(code = self.code.as_str(), message = %self.message, "request failed");
         }
         let body = ErrorBody {
             error: ErrorDetail {
-                code: self.code.to_string(),
+                code: self.code.as_str().to_string(),
                 message: self.message,
             },
         };
@@ -156,7 +165,7 @@ impl IntoResponse for AppError {
 /// Unknown route.
 pub async fn no_route(method: axum::http::Method, uri: axum::http::Uri) -> AppError {
     AppError::not_found(
-        "route_not_found",
+        ErrorCode::RouteNotFound,
         format!("no route {method} {}", uri.path()),
     )
 }
@@ -165,7 +174,7 @@ pub async fn no_route(method: axum::http::Method, uri: axum::http::Uri) -> AppEr
 pub async fn wrong_method(method: axum::http::Method, uri: axum::http::Uri) -> AppError {
     AppError::new(
         StatusCode::METHOD_NOT_ALLOWED,
-        "method_not_allowed",
+        ErrorCode::MethodNotAllowed,
         format!("{} does not accept {method}", uri.path()),
     )
 }

@@ -2,6 +2,7 @@
 //! JSON, which Idempotency-Key compares; duplicate keys are refused), and path and query
 //! parameters.
 
+use crate::error_code::ErrorCode;
 use axum::extract::{FromRequest, FromRequestParts, OptionalFromRequest, Request};
 use axum::http::header;
 use serde::de::DeserializeOwned;
@@ -37,7 +38,7 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for JsonBody<T> {
         if !is_json(content_type) {
             return Err(AppError::new(
                 axum::http::StatusCode::UNSUPPORTED_MEDIA_TYPE,
-                "unsupported_media_type",
+                ErrorCode::UnsupportedMediaType,
                 "the body must be JSON, sent with Content-Type: application/json",
             ));
         }
@@ -49,19 +50,19 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for JsonBody<T> {
                 if too_large {
                     AppError::new(
                         axum::http::StatusCode::PAYLOAD_TOO_LARGE,
-                        "payload_too_large",
+                        ErrorCode::PayloadTooLarge,
                         format!("the body exceeds {MAX_BODY} bytes"),
                     )
                 } else {
                     AppError::bad_request(
-                        "unreadable_body",
+                        ErrorCode::UnreadableBody,
                         format!("cannot read the body: {error}"),
                     )
                 }
             })?;
         let raw: Value = serde_json::from_slice(&bytes).map_err(|e| {
             AppError::bad_request(
-                "malformed_json",
+                ErrorCode::MalformedJson,
                 format!("the body is not valid JSON (NaN and Infinity are not JSON): {e}"),
             )
         })?;
@@ -73,9 +74,9 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for JsonBody<T> {
             let path = e.path().to_string();
             let inner = e.into_inner();
             if path == "." {
-                AppError::invalid("invalid_request", inner.to_string())
+                AppError::invalid(ErrorCode::InvalidRequest, inner.to_string())
             } else {
-                AppError::invalid("invalid_request", format!("{path}: {inner}"))
+                AppError::invalid(ErrorCode::InvalidRequest, format!("{path}: {inner}"))
             }
         })?;
         Ok(JsonBody { value, raw })

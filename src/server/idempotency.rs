@@ -2,6 +2,7 @@
 //! and changes nothing; the same key with another body, or while the first request still
 //! runs, is 409. The store keeps answers in the effect's own transaction.
 
+use crate::error_code::ErrorCode;
 use std::collections::HashSet;
 use std::sync::Mutex;
 
@@ -71,7 +72,7 @@ fn parse_key(headers: &HeaderMap) -> Result<Option<String>, AppError> {
             Ok(Some(key.to_string()))
         }
         _ => Err(AppError::invalid(
-            "invalid_idempotency_key",
+            ErrorCode::InvalidIdempotencyKey,
             "Idempotency-Key must be 1 to 255 visible ASCII characters",
         )),
     }
@@ -100,7 +101,7 @@ pub async fn begin(
         .insert((route, key.key.clone()));
     if !fresh {
         return Err(AppError::conflict(
-            "idempotency_in_flight",
+            ErrorCode::IdempotencyInFlight,
             format!(
                 "a request with Idempotency-Key {:?} is still running",
                 key.key

@@ -1,6 +1,7 @@
 //! The model's answers: recommendation, posterior prediction, acquisition values and the
 //! fitted hyperparameters. Each runs on the study's engine, off the async runtime.
 
+use crate::error_code::ErrorCode;
 use axum::extract::State;
 use axum::routing::{get, post};
 use axum::{Json, Router};
@@ -125,7 +126,7 @@ pub struct PredictResponse {
 fn points(study: &Study, points: Vec<PointIn>) -> Result<Vec<(Vec<f64>, u64)>, AppError> {
     if points.is_empty() || points.len() > MAX_POINTS {
         return Err(AppError::invalid(
-            "invalid_points",
+            ErrorCode::InvalidPoints,
             format!("give 1 to {MAX_POINTS} points, not {}", points.len()),
         ));
     }
@@ -210,7 +211,7 @@ pub async fn acquisition(
         None => None,
         Some(d) if d.is_empty() || d.len() > MAX_POINTS => {
             return Err(AppError::invalid(
-                "invalid_discretization",
+                ErrorCode::InvalidDiscretization,
                 format!("the discretization needs 1 to {MAX_POINTS} points"),
             ))
         }

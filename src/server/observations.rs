@@ -1,5 +1,6 @@
 //! GET /studies/{name}/observations: the history Hⁿ in order, as JSON or CSV.
 
+use crate::error_code::ErrorCode;
 use std::fmt::Write;
 
 use axum::extract::State;
@@ -113,7 +114,7 @@ pub async fn list(
     let limit = query.limit.unwrap_or(i64::MAX);
     if limit < 1 {
         return Err(AppError::invalid(
-            "invalid_query",
+            ErrorCode::InvalidQuery,
             format!("limit = {limit} must be at least 1"),
         ));
     }

@@ -2,6 +2,7 @@
 //! of lab history without a trial. An observe only persists; the engine learns it on the
 //! next request that needs the model.
 
+use crate::error_code::ErrorCode;
 use axum::extract::State;
 use axum::http::HeaderMap;
 use axum::response::Response;
@@ -65,7 +66,7 @@ pub struct ObserveResponse {
 }
 
 fn form_error(message: &str) -> AppError {
-    AppError::invalid("invalid_request", message)
+    AppError::invalid(ErrorCode::InvalidRequest, message)
 }
 
 fn parse(study: &Study, req: ObserveRequest) -> Result<Observe, AppError> {

@@ -2,6 +2,7 @@
 //! ones from the engine. One study's suggestions are serialised by its engine lock, so
 //! concurrent callers get different trials.
 
+use crate::error_code::ErrorCode;
 use axum::extract::State;
 use axum::http::HeaderMap;
 use axum::response::Response;
@@ -102,7 +103,7 @@ pub async fn suggest(
     let count = req.count.unwrap_or(1);
     if !(1..=100).contains(&count) {
         return Err(AppError::invalid(
-            "invalid_count",
+            ErrorCode::InvalidCount,
             format!("count = {count} must be between 1 and 100"),
         ));
     }

@@ -1,6 +1,7 @@
 //! Trials: enqueue the user's own, list a study's, and the lease's heartbeat, abandon and
 //! fail.
 
+use crate::error_code::ErrorCode;
 use axum::extract::State;
 use axum::http::HeaderMap;
 use axum::response::Response;
@@ -210,7 +211,7 @@ pub async fn fail(
     let reason = body.and_then(|b| b.value).and_then(|r| r.reason);
     if reason.as_ref().is_some_and(|r| r.chars().count() > 2000) {
         return Err(AppError::invalid(
-            "invalid_reason",
+            ErrorCode::InvalidReason,
             "reason must be at most 2000 characters",
         ));
     }
@@ -254,7 +255,7 @@ pub async fn list(
     let limit = query.limit.unwrap_or(1000);
     if !(1..=10_000).contains(&limit) {
         return Err(AppError::invalid(
-            "invalid_query",
+            ErrorCode::InvalidQuery,
             format!("limit = {limit} must be between 1 and 10000"),
         ));
     }

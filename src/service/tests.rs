@@ -6,6 +6,7 @@ use std::sync::Arc;
 use tempfile::TempDir;
 
 use super::*;
+use crate::error_code::ErrorCode;
 use crate::store::{Import, ResultIn, StoreError, TrialRow, Written};
 
 fn config() -> StudyConfig {
@@ -88,7 +89,7 @@ async fn a_study_runs_and_restarts_through_the_service_alone() {
             .await
             .unwrap_err();
         assert!(
-            matches!(refused, ServiceError::Store(StoreError::Invalid { code, .. }) if code == "tau_above_trial"),
+            matches!(refused, ServiceError::Store(StoreError::Invalid { code, .. }) if code == ErrorCode::TauAboveTrial),
             "{refused:?}"
         );
         let result = ResultIn {

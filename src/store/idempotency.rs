@@ -1,5 +1,6 @@
 //! Idempotency-Key answers, stored in the same transaction as the effect they answer.
 
+use crate::error_code::ErrorCode;
 use rusqlite::{params, Connection};
 use serde::{Deserialize, Serialize};
 
@@ -40,7 +41,7 @@ pub enum Written<T> {
 
 fn reused(key: &IdemKey) -> StoreError {
     StoreError::Conflict {
-        code: "idempotency_key_reused",
+        code: ErrorCode::IdempotencyKeyReused,
         message: format!(
             "Idempotency-Key {:?} was already used on {} with a different body",
             key.key, key.route

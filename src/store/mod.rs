@@ -16,6 +16,7 @@ mod studies;
 mod trials;
 mod writer;
 
+use crate::error_code::ErrorCode;
 use std::path::Path;
 use std::str::FromStr;
 use std::time::Duration;
@@ -39,11 +40,11 @@ use writer::Writer;
 #[derive(Debug, Clone, thiserror::Error)]
 pub enum StoreError {
     #[error("{message}")]
-    NotFound { code: &'static str, message: String },
+    NotFound { code: ErrorCode, message: String },
     #[error("{message}")]
-    Conflict { code: &'static str, message: String },
+    Conflict { code: ErrorCode, message: String },
     #[error("{message}")]
-    Invalid { code: &'static str, message: String },
+    Invalid { code: ErrorCode, message: String },
     /// The database refused: read-only, disk full, I/O error, or the writer has stopped.
     #[error("storage unavailable: {0}")]
     Unavailable(String),

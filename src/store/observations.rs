@@ -1,6 +1,7 @@
 //! Observations: results of a trial (one per budget, repeats answered, conflicts refused) and
 //! imports without a trial (every one a new replicate).
 
+use crate::error_code::ErrorCode;
 use rusqlite::{params, Connection, OptionalExtension};
 use serde::{Deserialize, Serialize};
 
@@ -52,7 +53,7 @@ fn insert(
         .query_row([study_id], |row| row.get(0))
         .optional()?
         .ok_or_else(|| StoreError::NotFound {
-            code: "study_not_found",
+            code: ErrorCode::StudyNotFound,
             message: "the study was deleted".into(),
         })?;
     conn.prepare_cached(
@@ -85,7 +86,7 @@ fn observe_trial(
     let trial = by_id(conn, trial_id)?;
     if trial.study_id != study_id {
         return Err(StoreError::NotFound {
-            code: "trial_not_found",
+            code: ErrorCode::TrialNotFound,
             message: format!("trial {trial_id} belongs to another study"),
         });
     }
@@ -99,7 +100,7 @@ fn observe_trial(
     for (i, (tau, _)) in results.iter().enumerate() {
         if results[..i].iter().any(|(earlier, _)| earlier == tau) {
             return Err(StoreError::Invalid {
-                code: "duplicate_tau",
+                code: ErrorCode::DuplicateTau,
                 message: format!("two results for tau = {tau}"),
             });
         }
@@ -107,7 +108,7 @@ fn observe_trial(
     for &(tau, r) in &results {
         if tau > trial.tau {
             return Err(StoreError::Invalid {
-                code: "tau_above_trial",
+                code: ErrorCode::TauAboveTrial,
                 message: format!(
                     "a result for tau = {tau} is above the trial's budget {}",
                     trial.tau
@@ -126,7 +127,7 @@ fn observe_trial(
             Some((id, seq, y, y_var)) => {
                 if y != r.y || y_var != r.y_var {
                     return Err(StoreError::Conflict {
-                        code: "conflicting_result",
+                        code: ErrorCode::ConflictingResult,
                         message: format!(
                             "trial {trial_id} already has y = {y}{} at tau = {tau}",
                             y_var.map_or(String::new(), |v| format!(", y_var = {v}")),

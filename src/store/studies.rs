@@ -1,6 +1,7 @@
 //! Studies: creation (identical repeats are answered, conflicting ones refused), lookup,
 //! summary counts and deletion with the whole history.
 
+use crate::error_code::ErrorCode;
 use rusqlite::{params, Connection, ToSql};
 use sqlx::query::Query;
 use sqlx::sqlite::{Sqlite, SqliteArguments};
@@ -51,7 +52,7 @@ fn create(
         },
         Some(_) => {
             return Err(StoreError::Conflict {
-                code: "study_exists",
+                code: ErrorCode::StudyExists,
                 message: format!("a study named {name:?} exists with another specification"),
             })
         }

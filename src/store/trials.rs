@@ -1,6 +1,7 @@
 //! Trials: handing them out with a lease, enqueueing the user's own, and the lease's end
 //! (heartbeat, abandon, fail; expiry is a pending trial whose lease has passed).
 
+use crate::error_code::ErrorCode;
 use rusqlite::{params, Connection, OptionalExtension};
 
 use super::idempotency::{self, Idem, Written};
@@ -47,14 +48,14 @@ fn ensure_study(conn: &Connection, study_id: i64) -> StoreResult<()> {
         .query_row([study_id], |row| row.get(0))
         .optional()?;
     found.map(|_| ()).ok_or_else(|| StoreError::NotFound {
-        code: "study_not_found",
+        code: ErrorCode::StudyNotFound,
         message: "the study was deleted".into(),
     })
 }
 
 fn no_trial(id: i64) -> StoreError {
     StoreError::NotFound {
-        code: "trial_not_found",
+        code: ErrorCode::TrialNotFound,
         message: format!("no trial {id}"),
     }
 }
@@ -96,7 +97,7 @@ fn hand_out(
                     .execute(params![worker, lease_seconds, expires, now, id])?;
                 if leased != 1 {
                     return Err(StoreError::Conflict {
-                        code: "trial_taken",
+                        code: ErrorCode::TrialTaken,
                         message: format!("trial {id} was handed out meanwhile; retry"),
                     });
                 }
@@ -176,7 +177,7 @@ fn change_lease(conn: &Connection, id: i64, change: LeaseChange) -> StoreResult<
     };
     if !live {
         return Err(StoreError::Conflict {
-            code: "trial_finished",
+            code: ErrorCode::TrialFinished,
             message: format!(
                 "trial {id} is {}: it has no live lease to change",
                 trial.status.as_str()

@@ -230,6 +230,7 @@ fn commit_batch(conn: &Connection, batch: Vec<Box<dyn Job>>) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::error_code::ErrorCode;
 
     type Op = Box<dyn FnOnce(&Connection) -> StoreResult<()> + Send>;
 
@@ -299,7 +300,7 @@ mod tests {
         let refused: Op = Box::new(|c| {
             c.execute("INSERT INTO t (x) VALUES (50)", [])?;
             Err(StoreError::Invalid {
-                code: "refused",
+                code: ErrorCode::InvalidRequest,
                 message: "after a write".into(),
             })
         });

@@ -1,6 +1,7 @@
 //! What the pages and pictures show: a study's history with the cost spent after each
 //! observation, its recorded recommendations, and the model's posterior mean over a plane.
 
+use crate::error_code::ErrorCode;
 use std::sync::Arc;
 
 use super::super::error::AppError;
@@ -47,7 +48,7 @@ impl Plane {
             return match (x.unwrap_or(0), y) {
                 (0, None) => Ok(Plane { x: 0, y: None }),
                 _ => Err(AppError::invalid(
-                    "invalid_dimension",
+                    ErrorCode::InvalidDimension,
                     "a one-dimensional study is drawn over x = 0 and the budget; give no y",
                 )),
             };
@@ -55,7 +56,7 @@ impl Plane {
         let (x, y) = (x.unwrap_or(0), y.unwrap_or(1));
         if x >= d || y >= d || x == y {
             return Err(AppError::invalid(
-                "invalid_dimension",
+                ErrorCode::InvalidDimension,
                 format!("x and y must be two different dimensions in 0..{d}, not {x} and {y}"),
             ));
         }

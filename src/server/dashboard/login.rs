@@ -3,6 +3,7 @@
 //! GET routes: anything that changes a study still needs the bearer header, so a cookie can
 //! never be ridden by another site to write.
 
+use crate::error_code::ErrorCode;
 use axum::extract::rejection::FormRejection;
 use axum::extract::State;
 use axum::http::{header, HeaderMap, StatusCode};
@@ -115,8 +116,13 @@ pub async fn sign_in(
     State(app): State<App>,
     form: Result<Form<SignIn>, FormRejection>,
 ) -> Result<Response, AppError> {
-    let Form(form) = form
-        .map_err(|e| AppError::new(e.status(), "invalid_form", format!("the sign-in form: {e}")))?;
+    let Form(form) = form.map_err(|e| {
+        AppError::new(
+            e.status(),
+            ErrorCode::InvalidForm,
+            format!("the sign-in form: {e}"),
+        )
+    })?;
     let next = form.next.as_deref().unwrap_or("/");
     let Some(expected) = app.token else {
         return Ok(see_other(next));
