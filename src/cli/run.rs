@@ -10,9 +10,9 @@ use std::time::Duration;
 use rand::Rng;
 
 use super::CliError;
+use crate::telemetry::{self, LogFormat};
 use crate::worker::exec::{self, ExecConfig};
 use crate::worker::{self, Client, RetryPolicy};
-use crate::telemetry::{self, LogFormat};
 
 #[derive(Debug, clap::Args)]
 #[command(

@@ -5,7 +5,7 @@
 //! rows are new memory.
 
 use super::model_cache::Model;
-use super::{Engine, Trial, TrialState};
+use super::{Engine, Trial};
 use crate::gp::posterior::Posterior;
 
 impl Engine {
@@ -15,7 +15,7 @@ impl Engine {
         let single = self.behaviour().single_fidelity;
         let tau_max = self.spec.space.tau_max();
         let mut post = model.post.clone();
-        for t in trials.iter().filter(|t| t.state == TrialState::Pending) {
+        for t in trials.iter().filter(|t| t.state.is_to_come()) {
             if single && t.tau != tau_max {
                 continue;
             }

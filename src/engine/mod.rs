@@ -53,17 +53,9 @@ pub use recommendation::{Recommendation, RecommendedDesign};
 use model_cache::Model;
 use strategies::Behaviour;
 
-/// Where a trial stands, as far as the engine cares: a pending one is fantasised, a complete
-/// one counts towards the initial design, a dead one only keeps its place in the sequence.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum TrialState {
-    /// A live lease.
-    Pending,
-    Complete,
-    /// Abandoned, failed or expired without a result.
-    Dead,
-}
+/// A trial's state: the engine fantasises those still to come (`is_to_come`), counts the
+/// complete ones towards the initial design, and keeps the dead ones only for their place.
+pub use crate::trial::TrialStatus as TrialState;
 
 /// Every trial of the study, in issue order, as the server knows it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -2,7 +2,7 @@
 //! function of the tagged trials (and, for hyperband, of their scores), so restarts and dead
 //! trials need no state of their own.
 
-use super::{Engine, Phase, Suggestion, Trial, TrialState};
+use super::{Engine, Phase, Suggestion, Trial};
 use crate::acquisition::hyperband::{HbTrial, Hyperband};
 use crate::acquisition::random::RandomSearch;
 
@@ -29,7 +29,7 @@ impl Engine {
                     tag: t.tag.as_deref()?,
                     theta: &t.theta,
                     score,
-                    finished: t.state != TrialState::Pending,
+                    finished: !t.state.is_to_come(),
                 })
             })
             .collect();

@@ -93,7 +93,7 @@ fn initial_design_covers_every_budget_then_extends() {
         .collect();
     let more = e.suggest(16, &trials).unwrap();
     assert_eq!(more[0].tag.as_deref(), Some("init:5"));
-    trials.extend(more.iter().map(|s| trial(s, TrialState::Dead)));
+    trials.extend(more.iter().map(|s| trial(s, TrialState::Abandoned)));
     // Same inputs, same answer.
     assert_eq!(
         e.suggest(2, &trials).unwrap(),

@@ -1,5 +1,6 @@
 //! GET /studies/{name}/observations: the history Hⁿ in order, as JSON or CSV.
 
+use crate::error_code::ErrorCode;
 use std::fmt::Write;
 
 use axum::extract::State;
@@ -113,11 +114,11 @@ pub async fn list(
     let limit = query.limit.unwrap_or(i64::MAX);
     if limit < 1 {
         return Err(AppError::invalid(
-            "invalid_query",
+            ErrorCode::InvalidQuery,
             format!("limit = {limit} must be at least 1"),
         ));
     }
-    let rows = app.store.observations(study.id, query.after, limit).await?;
+    let rows = app.service.observations(&study, query.after, limit).await?;
     Ok(match query.format.unwrap_or_default() {
         Format::Csv => {
             let params: Vec<String> = study.config.space.iter().map(|p| p.name.clone()).collect();

@@ -2,6 +2,7 @@
 //! of lab history without a trial. An observe only persists; the engine learns it on the
 //! next request that needs the model.
 
+use crate::error_code::ErrorCode;
 use axum::extract::State;
 use axum::http::HeaderMap;
 use axum::response::Response;
@@ -14,8 +15,9 @@ use super::domain::{Point, Score};
 use super::error::{AppError, ErrorBody};
 use super::extract::JsonBody;
 use super::idempotency::{self, answer};
-use super::studies::{study_in_body, Study};
+use super::studies::study_in_body;
 use super::App;
+use crate::service::{Observe, Study};
 use crate::store::{Answer, Import, ObserveResult, ResultIn};
 
 pub fn router() -> Router<App> {
@@ -63,14 +65,8 @@ pub struct ObserveResponse {
     pub n: i64,
 }
 
-/// What an observe post means, once checked against the study.
-enum Observe {
-    Trial { trial: i64, results: Vec<ResultIn> },
-    Import(Import),
-}
-
 fn form_error(message: &str) -> AppError {
-    AppError::invalid("invalid_request", message)
+    AppError::invalid(ErrorCode::InvalidRequest, message)
 }
 
 fn parse(study: &Study, req: ObserveRequest) -> Result<Observe, AppError> {
@@ -176,14 +172,9 @@ pub async fn observe(
     if let idempotency::Begin::Replay(response) = begin {
         return Ok(response);
     }
-    let idem = begin.idem(render);
-    let written = match observe {
-        Observe::Trial { trial, results } => {
-            app.store
-                .observe_trial(study.id, trial, results, idem)
-                .await
-        }
-        Observe::Import(import) => app.store.import(study.id, import, idem).await,
-    }?;
+    let written = app
+        .service
+        .observe(&study, observe, begin.idem(render))
+        .await?;
     Ok(idempotency::finish(written, render))
 }

@@ -88,6 +88,7 @@ pub async fn track(request: Request, next: Next) -> Response {
 mod tests {
     use super::super::error::AppError;
     use super::*;
+    use crate::error_code::ErrorCode;
 
     #[test]
     fn only_sane_client_ids_are_kept() {
@@ -125,7 +126,7 @@ mod tests {
         let inside = CURRENT.scope(id, async { failure().body() }).await.error;
         assert_eq!(inside.message, "internal error; request id r-7");
         // Client errors keep their message: it is what the client must fix.
-        let invalid = AppError::invalid("invalid_theta", "theta[1] = 3 is outside [0, 1]");
+        let invalid = AppError::invalid(ErrorCode::InvalidTheta, "theta[1] = 3 is outside [0, 1]");
         assert_eq!(
             invalid.body().error.message,
             "theta[1] = 3 is outside [0, 1]"

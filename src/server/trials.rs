@@ -1,8 +1,7 @@
 //! Trials: enqueue the user's own, list a study's, and the lease's heartbeat, abandon and
 //! fail.
 
-use std::collections::HashMap;
-
+use crate::error_code::ErrorCode;
 use axum::extract::State;
 use axum::http::HeaderMap;
 use axum::response::Response;
@@ -17,6 +16,7 @@ use super::extract::{JsonBody, Path, Query};
 use super::idempotency::{self, answer};
 use super::studies::study_in_body;
 use super::App;
+use crate::service::TrialWithResults;
 use crate::store::{Answer, LeaseChange, ObservationRow, TrialFilter, TrialRow, TrialStatus};
 
 pub fn router() -> Router<App> {
@@ -26,46 +26,6 @@ pub fn router() -> Router<App> {
         .route("/trials/{id}/abandon", post(abandon))
         .route("/trials/{id}/fail", post(fail))
         .route("/studies/{name}/trials", get(list))
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ToSchema)]
-#[serde(rename_all = "lowercase")]
-pub enum StateName {
-    /// Enqueued with POST /trials, not handed out yet.
-    Queued,
-    /// Handed out, lease live.
-    Pending,
-    Complete,
-    Abandoned,
-    Failed,
-    /// Handed out, lease passed without a result at its budget.
-    Expired,
-}
-
-impl From<TrialStatus> for StateName {
-    fn from(s: TrialStatus) -> Self {
-        match s {
-            TrialStatus::Queued => StateName::Queued,
-            TrialStatus::Pending => StateName::Pending,
-            TrialStatus::Complete => StateName::Complete,
-            TrialStatus::Abandoned => StateName::Abandoned,
-            TrialStatus::Failed => StateName::Failed,
-            TrialStatus::Expired => StateName::Expired,
-        }
-    }
-}
-
-impl From<StateName> for TrialStatus {
-    fn from(s: StateName) -> Self {
-        match s {
-            StateName::Queued => TrialStatus::Queued,
-            StateName::Pending => TrialStatus::Pending,
-            StateName::Complete => TrialStatus::Complete,
-            StateName::Abandoned => TrialStatus::Abandoned,
-            StateName::Failed => TrialStatus::Failed,
-            StateName::Expired => TrialStatus::Expired,
-        }
-    }
 }
 
 /// One result a trial reported.
@@ -83,7 +43,7 @@ pub struct TrialView {
     pub study: String,
     pub theta: Vec<f64>,
     pub tau: u64,
-    pub state: StateName,
+    pub state: TrialStatus,
     /// "initial", "model" or "user".
     pub phase: String,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -106,7 +66,7 @@ impl TrialView {
             study: t.study.clone(),
             theta: t.theta.clone(),
             tau: t.tau,
-            state: t.status.into(),
+            state: t.status,
             phase: t.phase.clone(),
             acquisition: t.acquisition,
             worker: t.worker.clone(),
@@ -127,9 +87,10 @@ impl TrialView {
     }
 }
 
-async fn view(app: &App, trial: TrialRow) -> Result<TrialView, AppError> {
-    let results = app.store.results_of(&[trial.id]).await?;
-    Ok(TrialView::new(&trial, &results))
+impl From<&TrialWithResults> for TrialView {
+    fn from(t: &TrialWithResults) -> Self {
+        TrialView::new(&t.trial, &t.results)
+    }
 }
 
 /// POST /trials: a trial the user chose; the next /suggest hands it out first.
@@ -173,21 +134,15 @@ pub async fn enqueue(
         return Ok(response);
     }
     let written = app
-        .store
-        .enqueue_trial(
-            study.id,
-            point.theta,
-            point.tau,
-            study.lease_seconds(),
-            begin.idem(render_enqueued),
-        )
+        .service
+        .enqueue(&study, point.theta, point.tau, begin.idem(render_enqueued))
         .await?;
     Ok(idempotency::finish(written, render_enqueued))
 }
 
 async fn change(app: &App, id: i64, change: LeaseChange) -> Result<Json<TrialView>, AppError> {
-    let trial = app.store.change_lease(id, change).await?;
-    Ok(Json(view(app, trial).await?))
+    let trial = app.service.change_lease(id, change).await?;
+    Ok(Json((&trial).into()))
 }
 
 #[utoipa::path(post, operation_id = "heartbeat_trial", path = "/trials/{id}/heartbeat", tag = "trials",
@@ -256,7 +211,7 @@ pub async fn fail(
     let reason = body.and_then(|b| b.value).and_then(|r| r.reason);
     if reason.as_ref().is_some_and(|r| r.chars().count() > 2000) {
         return Err(AppError::invalid(
-            "invalid_reason",
+            ErrorCode::InvalidReason,
             "reason must be at most 2000 characters",
         ));
     }
@@ -268,7 +223,7 @@ pub async fn fail(
 #[into_params(parameter_in = Query)]
 pub struct TrialsQuery {
     /// Only trials in this state.
-    pub state: Option<StateName>,
+    pub state: Option<TrialStatus>,
     /// Only trials with a larger id (pagination).
     pub after: Option<i64>,
     /// At most this many (1–10000, default 1000).
@@ -300,27 +255,17 @@ pub async fn list(
     let limit = query.limit.unwrap_or(1000);
     if !(1..=10_000).contains(&limit) {
         return Err(AppError::invalid(
-            "invalid_query",
+            ErrorCode::InvalidQuery,
             format!("limit = {limit} must be between 1 and 10000"),
         ));
     }
     let filter = TrialFilter {
-        status: query.state.map(Into::into),
+        status: query.state,
         after: query.after,
         limit,
     };
-    let rows = app.store.list_trials(study.id, filter).await?;
-    let ids: Vec<i64> = rows.iter().map(|t| t.id).collect();
-    let mut results: HashMap<i64, Vec<ObservationRow>> = HashMap::new();
-    for o in app.store.results_of(&ids).await? {
-        results
-            .entry(o.trial_id.unwrap_or_default())
-            .or_default()
-            .push(o);
-    }
-    let trials = rows
-        .iter()
-        .map(|t| TrialView::new(t, results.get(&t.id).map_or(&[], Vec::as_slice)))
-        .collect();
-    Ok(Json(TrialList { trials }))
+    let trials = app.service.trials(&study, filter).await?;
+    Ok(Json(TrialList {
+        trials: trials.iter().map(TrialView::from).collect(),
+    }))
 }

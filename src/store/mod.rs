@@ -16,6 +16,7 @@ mod studies;
 mod trials;
 mod writer;
 
+use crate::error_code::ErrorCode;
 use std::path::Path;
 use std::str::FromStr;
 use std::time::Duration;
@@ -26,11 +27,10 @@ use sqlx::sqlite::{
 use sqlx::{ConnectOptions, Connection, SqliteConnection};
 use tokio::task::spawn_blocking;
 
+pub use crate::trial::TrialStatus;
 pub use idempotency::{Answer, Idem, IdemKey, Written};
 pub use observations::{Import, ObserveResult, ResultIn};
-pub use rows::{
-    now_ms, FitRow, ObservationRow, RecommendationRow, StudyRow, StudyStats, TrialRow, TrialStatus,
-};
+pub use rows::{now_ms, FitRow, ObservationRow, RecommendationRow, StudyRow, StudyStats, TrialRow};
 pub use studies::StudyCreated;
 pub use trials::{Handout, LeaseChange, NewTrial, TrialFilter};
 
@@ -40,11 +40,11 @@ use writer::Writer;
 #[derive(Debug, Clone, thiserror::Error)]
 pub enum StoreError {
     #[error("{message}")]
-    NotFound { code: &'static str, message: String },
+    NotFound { code: ErrorCode, message: String },
     #[error("{message}")]
-    Conflict { code: &'static str, message: String },
+    Conflict { code: ErrorCode, message: String },
     #[error("{message}")]
-    Invalid { code: &'static str, message: String },
+    Invalid { code: ErrorCode, message: String },
     /// The database refused: read-only, disk full, I/O error, or the writer has stopped.
     #[error("storage unavailable: {0}")]
     Unavailable(String),
@@ -126,9 +126,9 @@ impl Store {
             .await?)
     }
 
-    /// Forgets Idempotency-Key answers older than `max_age_ms`.
-    pub async fn purge_idempotency(&self, max_age_ms: i64) -> StoreResult<u64> {
-        let before = now_ms() - max_age_ms;
+    /// Forgets the Idempotency-Key answers past their lifetime.
+    pub async fn purge_idempotency(&self) -> StoreResult<u64> {
+        let before = now_ms() - idempotency::KEEP_MS;
         self.writer
             .run(move |c| idempotency::purge(c, before))
             .await

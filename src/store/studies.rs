@@ -1,14 +1,16 @@
 //! Studies: creation (identical repeats are answered, conflicting ones refused), lookup,
 //! summary counts and deletion with the whole history.
 
+use crate::error_code::ErrorCode;
 use rusqlite::{params, Connection, ToSql};
 use sqlx::query::Query;
 use sqlx::sqlite::{Sqlite, SqliteArguments};
 use sqlx::SqliteConnection;
 
 use super::idempotency::{self, Idem, Written};
-use super::rows::{now_ms, Column, Columns, StudyRow, StudyStats, TrialStatus};
+use super::rows::{now_ms, Column, Columns, StudyRow, StudyStats};
 use super::{Store, StoreError, StoreResult};
+use crate::trial::TrialStatus;
 
 /// The study, and whether this request created it (201) or found it identical (200).
 #[derive(Debug, Clone)]
@@ -50,7 +52,7 @@ fn create(
         },
         Some(_) => {
             return Err(StoreError::Conflict {
-                code: "study_exists",
+                code: ErrorCode::StudyExists,
                 message: format!("a study named {name:?} exists with another specification"),
             })
         }

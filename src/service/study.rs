@@ -1,0 +1,83 @@
+//! A study as the service holds it in memory: its stored configuration with every default
+//! filled in, and the engine's specification built from it once, so it is valid by
+//! construction.
+
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+use super::ServiceError;
+use crate::rl::Task;
+use crate::space::{Goal, Param, Space, SpecError, Strategy, StudySpec};
+use crate::store::StudyRow;
+
+/// A study's specification with every default filled in (what identical creates compare).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct StudyConfig {
+    pub name: String,
+    pub space: Vec<Param>,
+    pub budgets: Vec<u64>,
+    pub costs: Vec<f64>,
+    pub goal: Goal,
+    pub strategy: Strategy,
+    pub initial_design: usize,
+    pub seed: u64,
+    pub lease_seconds: u64,
+    pub checkpoints: bool,
+    pub task: Option<Task>,
+}
+
+impl StudyConfig {
+    pub fn spec(&self) -> Result<StudySpec, SpecError> {
+        let space = Space::new(
+            self.space.clone(),
+            self.budgets.clone(),
+            Some(self.costs.clone()),
+        )?;
+        StudySpec::new(
+            space,
+            self.goal,
+            self.strategy,
+            self.initial_design,
+            self.seed,
+            self.checkpoints,
+        )
+    }
+}
+
+/// A study as the service holds it in memory: valid by construction.
+#[derive(Debug)]
+pub struct Study {
+    pub id: i64,
+    pub name: String,
+    pub config: StudyConfig,
+    pub spec: StudySpec,
+    pub created_at: i64,
+}
+
+impl Study {
+    pub fn from_row(row: &StudyRow) -> Result<Study, ServiceError> {
+        let config: StudyConfig = serde_json::from_str(&row.spec)
+            .map_err(|e| ServiceError::Internal(format!("stored study spec is unreadable: {e}")))?;
+        let spec = config.spec()?;
+        Ok(Study {
+            id: row.id,
+            name: row.name.clone(),
+            config,
+            spec,
+            created_at: row.created_at,
+        })
+    }
+
+    /// What one experiment at budget τ costs (0 for a τ that is not a budget).
+    pub fn cost_of(&self, tau: u64) -> f64 {
+        let c = &self.config;
+        c.budgets
+            .iter()
+            .position(|&b| b == tau)
+            .map_or(0.0, |i| c.costs[i])
+    }
+
+    pub fn lease_seconds(&self) -> i64 {
+        self.config.lease_seconds as i64
+    }
+}
