@@ -1622,7 +1622,7 @@ components:
           description: Always "ok" when the server answers.
     ModelView:
       type: object
-      description: 'The fitted model, in the terms of DESIGN §3: enough to recompute the posterior.'
+      description: 'The fitted model, in the terms of docs/model.md: enough to recompute the posterior.'
       required:
       - prior_mean
       - signal_variance
@@ -2142,7 +2142,7 @@ components:
     Task:
       type: string
       description: |-
-        A task family: everything fixed about it (the table in DESIGN §5). A study names one for
+        A task family: everything fixed about it (the table in docs/tasks.md). A study names one for
         `besd worker` and the pictures.
       enum:
       - gw10

@@ -1,5 +1,5 @@
 //! Space-filling designs of experiments in a box: Latin hypercubes, and an unending sequence of
-//! them for when more points are wanted than one design holds (DESIGN §4, initial design).
+//! them for when more points are wanted than one design holds (docs/acquisition.md, initial design).
 //!
 //! Everything is a pure function of its seed. The generators draw only raw 64-bit words from
 //! xoshiro256++ (a fixed, published algorithm) and turn them into shuffles and uniforms here, so

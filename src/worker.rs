@@ -67,7 +67,7 @@ pub fn budgets_up_to(budgets: &[u64], tau: u64) -> Vec<u64> {
     budgets.iter().copied().filter(|&b| b <= tau).collect()
 }
 
-/// The study name rule of DESIGN §6, checked here because the name goes into URL paths.
+/// The study name rule of docs/api.md, checked here because the name goes into URL paths.
 pub fn check_study_name(name: &str) -> Result<(), WorkerError> {
     let ok = (1..=64).contains(&name.len())
         && name

@@ -1,4 +1,4 @@
-//! BESD's acquisition (DESIGN §4): the gain in score of one more experiment z = (θ, τ), per cost,
+//! BESD's acquisition (docs/acquisition.md): the gain in score of one more experiment z = (θ, τ), per cost,
 //!
 //!   a_i = sign · μⁿ(θ′_i, τ_max),   b_i = Covⁿ((θ′_i, τ_max), z) / √(Varⁿ(z) + λ(z)),
 //!   GiS(z) = h(a, b),   acquisition(z) = GiS(z) / cost(τ),

@@ -1,4 +1,4 @@
-//! The Hyperband baseline (DESIGN §4): successive halving with η = 3 and R = 81, bracket after
+//! The Hyperband baseline (docs/acquisition.md): successive halving with η = 3 and R = 81, bracket after
 //! bracket, as a pure function of the study's trials.
 //!
 //! # The schedule

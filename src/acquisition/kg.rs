@@ -5,7 +5,7 @@
 //! ```
 //!
 //! computed exactly by the envelope algorithm of Frazier, Powell & Dayanik (2009), with its
-//! gradient (DESIGN §4).
+//! gradient (docs/acquisition.md).
 //!
 //! The lines `a_i + b_i z` are sorted by slope; their upper envelope is a chain of lines
 //! `j_1 .. j_k` with increasing slopes, line `j_i` being the maximum on `[c_{i−1}, c_i)`

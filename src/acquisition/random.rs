@@ -1,4 +1,4 @@
-//! The `random` baseline (DESIGN §4): design points of an unending space-filling sequence
+//! The `random` baseline (docs/acquisition.md): design points of an unending space-filling sequence
 //! (Latin hypercubes one after another, [`SpaceFilling`]), all at τ_max, as a pure function of
 //! the study's trials.
 //!

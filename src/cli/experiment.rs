@@ -1,4 +1,4 @@
-//! `besd experiment`: the paper's Figure 2 and Table 1 (DESIGN §7).
+//! `besd experiment`: the paper's Figure 2 and Table 1 (docs/commands.md).
 
 use std::collections::BTreeMap;
 use std::io::IsTerminal;

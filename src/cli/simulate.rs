@@ -1,4 +1,4 @@
-//! `besd simulate`: score one design on one environment of a simulated task (DESIGN §7).
+//! `besd simulate`: score one design on one environment of a simulated task (docs/commands.md).
 
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;

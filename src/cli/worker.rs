@@ -1,4 +1,4 @@
-//! `besd worker`: serve a study with simulated trials (DESIGN §7).
+//! `besd worker`: serve a study with simulated trials (docs/commands.md).
 
 use rand::Rng;
 

@@ -38,7 +38,7 @@ impl Fit {
     }
 }
 
-/// Exactly `GET /studies/{name}/model` (DESIGN §3).
+/// Exactly `GET /studies/{name}/model` (docs/model.md).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ModelSnapshot {
     pub prior_mean: f64,

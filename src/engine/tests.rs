@@ -155,7 +155,7 @@ fn feed(e: &mut Engine, n: usize, seed: u64) {
 }
 
 /// The posterior recomputed from the published snapshot and the history, by a dense solve
-/// written from DESIGN §3 alone, equals what the engine predicts.
+/// written from docs/model.md alone, equals what the engine predicts.
 #[test]
 fn model_snapshot_recomputes_the_predictions() {
     for n in [3, 12, 23] {

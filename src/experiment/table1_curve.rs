@@ -1,4 +1,4 @@
-//! Table 1 as the paper computes it (DESIGN §5): a learning curve. Each run's final
+//! Table 1 as the paper computes it (docs/tasks.md): a learning curve. Each run's final
 //! recommendation trains on the test set once more, reporting at every τ_max/10 interactions,
 //! and at each checkpoint its mean test-set steps are divided by the plain agent's at the same
 //! checkpoint; rows give the mean and standard error of that ratio over the seeds. The last

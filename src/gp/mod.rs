@@ -1,4 +1,4 @@
-//! The multi-fidelity Gaussian process of DESIGN §3: the kernel, the posterior and the MAP
+//! The multi-fidelity Gaussian process of docs/model.md: the kernel, the posterior and the MAP
 //! hyperparameters.
 
 mod block;

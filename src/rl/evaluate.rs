@@ -1,4 +1,4 @@
-//! Scoring (DESIGN §5): one observation is r replications trained in the same environment ξ,
+//! Scoring (docs/tasks.md): one observation is r replications trained in the same environment ξ,
 //! each evaluated greedily at every requested budget on its way to the largest one.
 //!
 //! Randomness: replication j of a call with seed S trains on a stream derived from (S, j)
@@ -374,7 +374,7 @@ mod tests {
         }
     }
 
-    /// DESIGN §5 / paper Fig. 1b: a first subgoal at the first door and a second past the
+    /// docs/tasks.md / paper Fig. 1b: a first subgoal at the first door and a second past the
     /// second door make the GW20 agent much faster than the plain one.
     #[test]
     fn two_subgoals_beat_the_plain_agent_on_gw20() {
@@ -418,7 +418,7 @@ mod tests {
         }
     }
 
-    /// DESIGN §5: the plain MC agent must learn within τ_max — most greedy episodes ending
+    /// docs/tasks.md: the plain MC agent must learn within τ_max — most greedy episodes ending
     /// well before the 200-step cap (measured mean ≈ 137 over 300 agents).
     #[test]
     fn plain_mountain_car_agent_learns_within_tau_max() {

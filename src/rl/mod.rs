@@ -1,4 +1,4 @@
-//! The paper's simulated tasks (DESIGN §5): GW10, GW20, KEY and mountain car, the
+//! The paper's simulated tasks (docs/tasks.md): GW10, GW20, KEY and mountain car, the
 //! subgoal-augmented MDP with potential-based shaping, the Q-learning agents, and scoring.
 //!
 //! The entry points are [`Task`] (a task family by name: budgets, episode cap, replications,

@@ -1,4 +1,4 @@
-//! Mountain car (DESIGN §5) and its Q-learning agent with a linear function approximator.
+//! Mountain car (docs/tasks.md) and its Q-learning agent with a linear function approximator.
 //!
 //! Dynamics: v ← clip(v + 0.001·a − 0.0025·cos 3x + 0.001·noise·U(−1, 1), ±0.07), then
 //! x ← clip(x + v, [−1.2, 0.6]) with v zeroed at the left wall; the goal is x > 0.5. Reward −1
@@ -466,7 +466,7 @@ mod tests {
         }
     }
 
-    /// DESIGN §5: the switch-off counter runs over the whole training run. Both subgoals at
+    /// docs/tasks.md: the switch-off counter runs over the whole training run. Both subgoals at
     /// the start are reached on the first step and on the swing back (the car rolls left
     /// towards the valley's bottom first), so an episode capped at 60 steps spends fewer than
     /// 30 with both reached and the 30 are collected over several episodes.

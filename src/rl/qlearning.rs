@@ -1,4 +1,4 @@
-//! Tabular Q-learning on the subgoal-augmented grid MDP (DESIGN §5): ε-greedy with ε = 0.2,
+//! Tabular Q-learning on the subgoal-augmented grid MDP (docs/tasks.md): ε-greedy with ε = 0.2,
 //! ties among the best actions broken uniformly at random (in training and in the greedy
 //! evaluation), Q = 0 at start, Boyan's learning rate α = α0·N0/(N0 + e^1.1) with e the
 //! episodes finished so far. The update is for the chosen action even when the wind replaced
@@ -431,7 +431,7 @@ mod learning_tests {
     }
 }
 
-/// The compiled agent against a direct transcription of DESIGN §5 that works on the map
+/// The compiled agent against a direct transcription of docs/tasks.md that works on the map
 /// itself (walls, door, key, goal, potentials and regions evaluated on the fly).
 #[cfg(test)]
 mod reference_tests {

@@ -1,4 +1,4 @@
-//! The subgoal-augmented MDP (paper §2.1, DESIGN §5): subgoals are visited in order, the
+//! The subgoal-augmented MDP (paper §2.1, docs/tasks.md): subgoals are visited in order, the
 //! augmented state carries i = the number reached so far, and a step s → s′ taken with i
 //! subgoals reached earns the potential-based shaping γΦ_i(s′) − Φ_i(s) (0 once all are
 //! reached). After the move, subgoal i counts as reached when s′ lies in its region; at most
@@ -82,7 +82,7 @@ pub fn mc_reached(subgoal: f64, x: f64, x2: f64) -> bool {
 }
 
 /// The MC shaping state of one training run: the subgoals reached in this episode (part of
-/// the agent's state) and the run-wide switch-off counter (DESIGN §5, as the authors' code
+/// the agent's state) and the run-wide switch-off counter (docs/tasks.md, as the authors' code
 /// does it): training steps taken while every subgoal was reached, summed over all episodes
 /// and never reset, so once [`MC_SWITCH_OFF`] such steps have been taken the shaping is off
 /// for the rest of the run.

@@ -1,4 +1,4 @@
-//! The four task families of DESIGN §5 and their environment distributions ξ.
+//! The four task families of docs/tasks.md and their environment distributions ξ.
 
 use std::fmt;
 use std::str::FromStr;
@@ -11,7 +11,7 @@ use super::gridworld::{gw10_map, gw20_map, key_map, GridMap};
 use super::RlError;
 use crate::space::{Param, Space};
 
-/// A task family: everything fixed about it (the table in DESIGN §5). A study names one for
+/// A task family: everything fixed about it (the table in docs/tasks.md). A study names one for
 /// `besd worker` and the pictures.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, ToSchema)]
 #[serde(rename_all = "lowercase")]

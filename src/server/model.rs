@@ -228,7 +228,7 @@ pub async fn acquisition(
     Ok(Json(AcquisitionResponse { gis, gis_per_cost }))
 }
 
-/// The fitted model, in the terms of DESIGN §3: enough to recompute the posterior.
+/// The fitted model, in the terms of docs/model.md: enough to recompute the posterior.
 #[derive(Debug, Serialize, ToSchema)]
 pub struct ModelView {
     /// m, the constant prior mean.

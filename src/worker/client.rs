@@ -227,7 +227,7 @@ fn transport_error(e: &reqwest::Error) -> String {
     text
 }
 
-/// The `{"error": {"code", "message"}}` of DESIGN §6, or the raw text of anything else.
+/// The `{"error": {"code", "message"}}` of docs/api.md, or the raw text of anything else.
 fn error_body(text: &str) -> (String, String) {
     let parsed: Option<Value> = serde_json::from_str(text).ok();
     let error = parsed.as_ref().and_then(|v| v.get("error"));

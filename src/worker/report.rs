@@ -6,7 +6,7 @@
 
 use serde::Deserialize;
 
-/// The largest |y| the server accepts (DESIGN §6).
+/// The largest |y| the server accepts (docs/api.md).
 const MAX_ABS_Y: f64 = 1e12;
 
 /// A score as the server will accept it: finite y within ±1e12, a finite y_var ≥ 0.
