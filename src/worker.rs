@@ -106,6 +106,8 @@ pub fn create_study_body(name: &str, task: Task, strategy: &str, seed: u64) -> V
 /// What the worker needs to know of the study.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StudyInfo {
+    /// The parameters' names, in space order.
+    pub names: Vec<String>,
     pub budgets: Vec<u64>,
     pub lease_seconds: u64,
     pub cumulative_cost: f64,
@@ -161,11 +163,26 @@ fn study_info(view: &Value, config: &WorkerConfig) -> Result<StudyInfo, WorkerEr
             )));
         }
     }
-    let budgets: Vec<u64> = view["budgets"]
+    read_study(view)
+}
+
+/// The parts of a `GET /studies/{name}` answer every worker needs.
+pub(crate) fn read_study(view: &Value) -> Result<StudyInfo, WorkerError> {
+    const WHAT: &str = "GET /studies/{name}";
+    let names = view["space"]
+        .as_array()
+        .and_then(|s| {
+            s.iter()
+                .map(|p| p["name"].as_str().map(str::to_string))
+                .collect()
+        })
+        .ok_or(WorkerError::Answer(WHAT, "space"))?;
+    let budgets = view["budgets"]
         .as_array()
         .and_then(|b| b.iter().map(Value::as_u64).collect())
         .ok_or(WorkerError::Answer(WHAT, "budgets"))?;
     Ok(StudyInfo {
+        names,
         budgets,
         lease_seconds: view["lease_seconds"]
             .as_u64()

@@ -26,7 +26,7 @@ use tokio::task::JoinHandle;
 use super::child::{check_names, Running, TrialInput, MAX_LINE};
 use super::report::{Checkpoint, Score, Transcript};
 use super::{abandon, check_study_name, handed, heartbeat_every, heartbeats, Handed};
-use super::{Client, ClientError, WorkerError};
+use super::{read_study, Client, ClientError, StudyInfo, WorkerError};
 
 /// What one exec worker does.
 #[derive(Debug, Clone)]
@@ -77,44 +77,9 @@ pub enum ExecError {
     Failing { count: usize, reason: String },
 }
 
-/// What the worker needs to know of the study.
-#[derive(Debug, Clone, PartialEq)]
-struct Study {
-    names: Vec<String>,
-    budgets: Vec<u64>,
-    lease_seconds: u64,
-    cumulative_cost: f64,
-}
-
-fn study_view(view: &Value) -> Result<Study, WorkerError> {
-    const WHAT: &str = "GET /studies/{name}";
-    let names = view["space"]
-        .as_array()
-        .and_then(|s| {
-            s.iter()
-                .map(|p| p["name"].as_str().map(str::to_string))
-                .collect()
-        })
-        .ok_or(WorkerError::Answer(WHAT, "space"))?;
-    let budgets = view["budgets"]
-        .as_array()
-        .and_then(|b| b.iter().map(Value::as_u64).collect())
-        .ok_or(WorkerError::Answer(WHAT, "budgets"))?;
-    Ok(Study {
-        names,
-        budgets,
-        lease_seconds: view["lease_seconds"]
-            .as_u64()
-            .ok_or(WorkerError::Answer(WHAT, "lease_seconds"))?,
-        cumulative_cost: view["cumulative_cost"]
-            .as_f64()
-            .ok_or(WorkerError::Answer(WHAT, "cumulative_cost"))?,
-    })
-}
-
 /// Reads the study; with a spec, creates it first (a create identical to the study that
 /// exists changes nothing, a different one is refused with 409).
-async fn open_study(client: &Client, config: &ExecConfig) -> Result<Study, ExecError> {
+async fn open_study(client: &Client, config: &ExecConfig) -> Result<StudyInfo, ExecError> {
     check_study_name(&config.study)?;
     if let Some(spec) = &config.spec {
         let mut body = spec.clone();
@@ -139,7 +104,7 @@ async fn open_study(client: &Client, config: &ExecConfig) -> Result<Study, ExecE
         }
         Err(e) => return Err(e.into()),
     };
-    let study = study_view(&view)?;
+    let study = read_study(&view)?;
     let names: Vec<&str> = study.names.iter().map(String::as_str).collect();
     check_names(&names).map_err(|why| ExecError::Params {
         study: config.study.clone(),
@@ -177,7 +142,7 @@ pub async fn run(
         if let Some(max) = config.max_cost {
             if trials > 0 {
                 let view = client.get(&format!("/studies/{}", config.study)).await?;
-                study.cumulative_cost = study_view(&view)?.cumulative_cost;
+                study.cumulative_cost = read_study(&view)?.cumulative_cost;
             }
             if study.cumulative_cost >= max {
                 break;
@@ -262,7 +227,7 @@ impl<T> Drop for Aborting<T> {
 async fn run_trial<F: Future<Output = ()>>(
     client: &Client,
     config: &ExecConfig,
-    study: &Study,
+    study: &StudyInfo,
     trial: &Handed,
     mut shutdown: Pin<&mut F>,
 ) -> Result<Outcome, ExecError> {
