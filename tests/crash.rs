@@ -276,3 +276,122 @@ async fn acknowledged_observations_survive_sigkill_exactly_once() {
     server.kill().unwrap();
     server.wait().unwrap();
 }
+
+/// `besd backup` while several clients keep posting: the copy is consistent (a prefix of the
+/// history, every value as acknowledged), holds every observation acknowledged before the backup
+/// began, and a server started on a copy answers the recommendation the original does.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_backup_under_load_holds_every_acknowledged_observation() {
+    const POSTS: usize = 80;
+    let dir = TempDir::new().unwrap();
+    let live = dir.path().join("live.db");
+    let (mut server, base) = start(&live);
+    let client = reqwest::Client::new();
+    create(&client, &base, "live", "besd").await;
+
+    let acked: Arc<RwLock<Vec<(i64, f64)>>> = Arc::default();
+    let writers: Vec<_> = (0..WRITERS as u64)
+        .map(|w| {
+            let (client, base, acked) = (client.clone(), base.clone(), acked.clone());
+            tokio::spawn(async move {
+                let mut rng = Xoshiro256PlusPlus::seed_from_u64(w);
+                for _ in 0..POSTS {
+                    let (a, b): (f64, f64) = (rng.random(), rng.random());
+                    let tau = if rng.random::<bool>() { 10 } else { 100 };
+                    let body = json!({"study": "live", "theta": [a, b], "tau": tau, "y": a + b});
+                    let answer: Value = client
+                        .post(format!("{base}/observe"))
+                        .json(&body)
+                        .send()
+                        .await
+                        .unwrap()
+                        .json()
+                        .await
+                        .unwrap();
+                    let id = answer["observations"][0].as_i64().expect("acknowledged");
+                    acked.write().unwrap().push((id, a + b));
+                }
+            })
+        })
+        .collect();
+    while acked.read().unwrap().len() < WRITERS * POSTS / 3 {
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+    let before: Vec<(i64, f64)> = acked.read().unwrap().clone();
+    let backup = |out: &Path| {
+        let out_put = Command::new(env!("CARGO_BIN_EXE_besd"))
+            .args(["backup", "--db"])
+            .arg(&live)
+            .arg("--out")
+            .arg(out)
+            .output()
+            .unwrap();
+        assert!(out_put.status.success(), "{out_put:?}");
+        String::from_utf8(out_put.stdout).unwrap()
+    };
+    let snap = dir.path().join("under-load.db");
+    let said = tokio::task::block_in_place(|| backup(&snap));
+    assert!(said.contains("integrity ok"), "{said}");
+    let still_writing = acked.read().unwrap().len() < WRITERS * POSTS;
+    for w in writers {
+        w.await.unwrap();
+    }
+
+    let (mut copy, copy_base) = start(&snap);
+    let stored = all_observations(&client, &copy_base, "live").await;
+    let ids: Vec<i64> = stored.iter().map(|o| o["id"].as_i64().unwrap()).collect();
+    assert_eq!(
+        ids,
+        (1..=ids.len() as i64).collect::<Vec<_>>(),
+        "a prefix of the history"
+    );
+    let y_of: HashMap<i64, f64> = stored
+        .iter()
+        .map(|o| (o["id"].as_i64().unwrap(), o["y"].as_f64().unwrap()))
+        .collect();
+    for (id, y) in &before {
+        assert_eq!(
+            y_of.get(id),
+            Some(y),
+            "acknowledged observation {id} in the copy"
+        );
+    }
+    for (id, y) in acked.read().unwrap().iter() {
+        if let Some(stored) = y_of.get(id) {
+            assert_eq!(stored, y, "observation {id} as acknowledged");
+        }
+    }
+    copy.kill().unwrap();
+    eprintln!(
+        "backup: {} of {} observations in the copy taken under load ({} acknowledged before it; \
+         writers still running during it: {still_writing})",
+        ids.len(),
+        WRITERS * POSTS,
+        before.len()
+    );
+
+    // Once the writers are done, a copy answers exactly as the original.
+    let quiet = dir.path().join("quiet.db");
+    tokio::task::block_in_place(|| backup(&quiet));
+    let recommendation = |base: String| {
+        let client = client.clone();
+        async move {
+            let r: Value = client
+                .get(format!("{base}/recommendation?study=live"))
+                .send()
+                .await
+                .unwrap()
+                .json()
+                .await
+                .unwrap();
+            r
+        }
+    };
+    let original = recommendation(base.clone()).await;
+    let (mut restored, restored_base) = start(&quiet);
+    let again = recommendation(restored_base).await;
+    assert_eq!(original["n"].as_u64(), Some((WRITERS * POSTS) as u64));
+    assert_eq!(original, again);
+    restored.kill().unwrap();
+    server.kill().unwrap();
+}

@@ -4,6 +4,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod backup;
 mod bench_exec;
 mod bench_load;
 mod experiment;
@@ -50,6 +51,8 @@ pub(crate) enum Command {
     Openapi,
     /// Exit 0 when a server's /healthz answers (for container health checks).
     Healthcheck(healthcheck::HealthcheckArgs),
+    /// A consistent copy of a database while its server keeps writing.
+    Backup(backup::BackupArgs),
     /// Score one subgoal design on one environment of a simulated task.
     Simulate(simulate::Args),
     /// Serve a study with simulated trials: suggest, simulate, observe.
@@ -70,6 +73,7 @@ pub fn main() -> ExitCode {
         Command::Serve(args) => serve::run(args),
         Command::Openapi => openapi::run(),
         Command::Healthcheck(args) => healthcheck::run(args),
+        Command::Backup(args) => backup::run(args),
         Command::Simulate(args) => simulate::run(args),
         Command::Worker(args) => worker::run(args),
         Command::Run(args) => run::run(args),

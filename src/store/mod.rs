@@ -7,6 +7,7 @@
 //! sqlx owns the schema (migrations/) and the reads; the writer uses rusqlite (writer.rs says
 //! why).
 
+mod backup;
 mod fits;
 mod idempotency;
 mod observations;
@@ -28,6 +29,7 @@ use sqlx::{ConnectOptions, Connection, SqliteConnection};
 use tokio::task::spawn_blocking;
 
 pub use crate::trial::TrialStatus;
+pub use backup::{backup, Backup};
 pub use idempotency::{Answer, Idem, IdemKey, Written};
 pub use observations::{Import, ObserveResult, ResultIn};
 pub use rows::{now_ms, FitRow, ObservationRow, RecommendationRow, StudyRow, StudyStats, TrialRow};
