@@ -13,6 +13,7 @@ use axum::response::{IntoResponse, Response};
 
 use super::error::AppError;
 use super::App;
+use crate::store::Sizes;
 
 /// Upper bounds of the latency buckets, in seconds.
 const BUCKETS: [f64; 14] = [
@@ -75,7 +76,7 @@ impl Metrics {
             .record(elapsed.as_secs_f64());
     }
 
-    fn render(&self, observations: i64) -> String {
+    fn render(&self, sizes: &Sizes) -> String {
         let mut out = String::new();
         let requests = self.requests.lock().expect("metrics poisoned").clone();
         out.push_str("# HELP besd_http_requests_total HTTP requests answered.\n");
@@ -99,7 +100,28 @@ impl Metrics {
         suggest.write(&mut out, "besd_suggest_compute_seconds", "");
         out.push_str("# HELP besd_observations_stored Observations in the database.\n");
         out.push_str("# TYPE besd_observations_stored gauge\n");
+        let observations: i64 = sizes.studies.iter().map(|s| s.observations).sum();
         let _ = writeln!(out, "besd_observations_stored {observations}");
+        out.push_str("# HELP besd_database_bytes The database file's size (its pages).\n");
+        out.push_str("# TYPE besd_database_bytes gauge\n");
+        let _ = writeln!(out, "besd_database_bytes {}", sizes.database_bytes);
+        out.push_str("# HELP besd_study_rows Rows a study holds, by table.\n");
+        out.push_str("# TYPE besd_study_rows gauge\n");
+        for s in &sizes.studies {
+            for (table, n) in [
+                ("trials", s.trials),
+                ("observations", s.observations),
+                ("fits", s.fits),
+                ("recommendations", s.recommendations),
+            ] {
+                // Study names are [A-Za-z0-9._-]: nothing to escape in a label.
+                let _ = writeln!(
+                    out,
+                    "besd_study_rows{{study=\"{}\",table=\"{table}\"}} {n}",
+                    s.study
+                );
+            }
+        }
         out
     }
 }
@@ -133,8 +155,8 @@ pub async fn track(State(app): State<App>, request: Request, next: Next) -> Resp
     ),
     security((), ("bearer" = [])))]
 pub async fn metrics(State(app): State<App>) -> Result<Response, AppError> {
-    let observations = app.service.observation_count().await?;
-    let body = app.metrics.render(observations);
+    let sizes = app.service.sizes().await?;
+    let body = app.metrics.render(&sizes);
     Ok((
         [(
             header::CONTENT_TYPE,

@@ -37,7 +37,7 @@ pub use trials::{Suggested, TrialWithResults};
 
 use engines::Engines;
 
-use crate::store::{Answer, IdemKey, Store};
+use crate::store::{Answer, IdemKey, Sizes, Store};
 
 /// The application: cheap to share behind an `Arc`.
 pub struct Service {
@@ -97,8 +97,8 @@ impl Service {
     }
 
     /// Observations over every study.
-    pub async fn observation_count(&self) -> ServiceResult<i64> {
-        Ok(self.store.observation_count().await?)
+    pub async fn sizes(&self) -> ServiceResult<Sizes> {
+        Ok(self.store.sizes().await?)
     }
 
     /// Forgets expired Idempotency-Key answers every `period`, until dropped.

@@ -13,6 +13,7 @@ mod idempotency;
 mod observations;
 mod recommendations;
 mod rows;
+mod sizes;
 mod studies;
 mod trials;
 mod writer;
@@ -33,6 +34,7 @@ pub use backup::{backup, Backup};
 pub use idempotency::{Answer, Idem, IdemKey, Written};
 pub use observations::{Import, ObserveResult, ResultIn};
 pub use rows::{now_ms, FitRow, ObservationRow, RecommendationRow, StudyRow, StudyStats, TrialRow};
+pub use sizes::{Sizes, StudyRows};
 pub use studies::StudyCreated;
 pub use trials::{Handout, LeaseChange, NewTrial, TrialFilter};
 
@@ -122,12 +124,6 @@ impl Store {
     }
 
     /// Total observations over every study (for /metrics).
-    pub async fn observation_count(&self) -> StoreResult<i64> {
-        Ok(sqlx::query_scalar("SELECT COUNT(*) FROM observations")
-            .fetch_one(&self.reads)
-            .await?)
-    }
-
     /// Forgets the Idempotency-Key answers past their lifetime.
     pub async fn purge_idempotency(&self) -> StoreResult<u64> {
         let before = now_ms() - idempotency::KEEP_MS;

@@ -103,6 +103,40 @@ async fn metrics_count_requests_by_route_and_status() {
 }
 
 #[tokio::test]
+async fn metrics_report_the_database_size_and_each_studys_rows() {
+    let app = spawn_app().await;
+    app.create_study("rows", json!({})).await;
+    for y in [0.5, 0.25, 0.125] {
+        app.observe(json!({"study": "rows", "theta": [0.5, 0.5], "tau": 100, "y": y}))
+            .await;
+    }
+    let trial = app.suggest(json!({"study": "rows"})).await;
+    assert_eq!(trial.len(), 1);
+    let text = app
+        .request(Method::GET, "/metrics")
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    let value = |line: &str| -> i64 {
+        text.lines()
+            .find_map(|l| l.strip_prefix(line)?.trim().parse().ok())
+            .unwrap_or_else(|| panic!("no {line} in {text}"))
+    };
+    assert_eq!(
+        value(r#"besd_study_rows{study="rows",table="observations"}"#),
+        3
+    );
+    assert_eq!(value(r#"besd_study_rows{study="rows",table="trials"}"#), 1);
+    assert_eq!(value("besd_observations_stored"), 3);
+    // Whole pages of 4 KiB, at least one for each of the schema's tables and indexes.
+    let bytes = value("besd_database_bytes");
+    assert!(bytes % 4096 == 0 && bytes >= 10 * 4096, "{bytes}");
+}
+
+#[tokio::test]
 async fn the_healthcheck_command_checks_a_live_server() {
     let app = spawn_app().await;
     let addr = app.base.trim_start_matches("http://").to_string();
