@@ -38,6 +38,7 @@ pub use trials::{Suggested, TrialWithResults};
 use engines::Engines;
 
 use crate::store::{Answer, IdemKey, Store};
+use crate::trial::{Clock, SystemClock};
 
 /// The application: cheap to share behind an `Arc`.
 pub struct Service {
@@ -49,8 +50,14 @@ pub struct Service {
 
 impl Service {
     pub fn new(store: Store) -> Service {
+        Service::with_clock(store, Arc::new(SystemClock))
+    }
+
+    /// A service whose time (stored times, lease expiry) is `clock`'s; tests pass a
+    /// `ManualClock` to move past a lease without waiting for it.
+    pub fn with_clock(store: Store, clock: Arc<dyn Clock>) -> Service {
         Service {
-            store,
+            store: store.with_clock(clock),
             studies: RwLock::default(),
             engines: Engines::default(),
         }

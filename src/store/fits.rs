@@ -3,15 +3,15 @@
 use rusqlite::params;
 use sqlx::Row;
 
-use super::rows::{now_ms, FitRow};
+use super::rows::FitRow;
 use super::{Store, StoreResult};
 
 impl Store {
     /// Stores the fits (the engine's JSON) with the current time as their `fitted_at`.
     pub async fn insert_fits(&self, study_id: i64, fits: Vec<String>) -> StoreResult<()> {
+        let at = self.now();
         self.writer
             .run(move |c| {
-                let at = now_ms();
                 let mut insert = c.prepare_cached(
                     "INSERT INTO fits (study_id, fit, fitted_at)
                      SELECT id, ?, ? FROM studies WHERE id = ?",

@@ -4,7 +4,7 @@ use crate::error_code::ErrorCode;
 use rusqlite::{params, Connection};
 use serde::{Deserialize, Serialize};
 
-use super::rows::{now_ms, Columns};
+use super::rows::Columns;
 use super::{Store, StoreError, StoreResult};
 
 /// Answers are kept this long (24 h).
@@ -67,17 +67,23 @@ fn answer_in(row: &impl Columns, key: &IdemKey) -> StoreResult<Answer> {
 pub(super) fn replayed<T>(
     conn: &Connection,
     idem: Option<&Idem<T>>,
+    now: i64,
 ) -> StoreResult<Option<Answer>> {
     let Some(Idem { key, .. }) = idem else {
         return Ok(None);
     };
     let mut stmt = conn.prepare_cached(LOOKUP)?;
-    let mut rows = stmt.query(params![key.route, key.key, now_ms() - KEEP_MS])?;
+    let mut rows = stmt.query(params![key.route, key.key, now - KEEP_MS])?;
     rows.next()?.map(|row| answer_in(row, key)).transpose()
 }
 
 /// Stores the answer of a fresh effect, in the effect's transaction.
-pub(super) fn record<T>(conn: &Connection, idem: Option<Idem<T>>, value: &T) -> StoreResult<()> {
+pub(super) fn record<T>(
+    conn: &Connection,
+    idem: Option<Idem<T>>,
+    value: &T,
+    now: i64,
+) -> StoreResult<()> {
     let Some(idem) = idem else { return Ok(()) };
     let answer = (idem.render)(value);
     conn.prepare_cached(
@@ -90,7 +96,7 @@ pub(super) fn record<T>(conn: &Connection, idem: Option<Idem<T>>, value: &T) -> 
         idem.key.request,
         answer.status,
         answer.body,
-        now_ms()
+        now
     ])?;
     Ok(())
 }
@@ -106,7 +112,7 @@ impl Store {
         let row = sqlx::query(LOOKUP)
             .bind(key.route)
             .bind(&key.key)
-            .bind(now_ms() - KEEP_MS)
+            .bind(self.now() - KEEP_MS)
             .fetch_optional(&self.reads)
             .await?;
         row.map(|row| answer_in(&row, key)).transpose()

@@ -19,6 +19,7 @@ mod writer;
 use crate::error_code::ErrorCode;
 use std::path::Path;
 use std::str::FromStr;
+use std::sync::Arc;
 use std::time::Duration;
 
 use sqlx::sqlite::{
@@ -28,9 +29,10 @@ use sqlx::{ConnectOptions, Connection, SqliteConnection};
 use tokio::task::spawn_blocking;
 
 pub use crate::trial::TrialStatus;
+use crate::trial::{Clock, SystemClock};
 pub use idempotency::{Answer, Idem, IdemKey, Written};
 pub use observations::{Import, ObserveResult, ResultIn};
-pub use rows::{now_ms, FitRow, ObservationRow, RecommendationRow, StudyRow, StudyStats, TrialRow};
+pub use rows::{FitRow, ObservationRow, RecommendationRow, StudyRow, StudyStats, TrialRow};
 pub use studies::StudyCreated;
 pub use trials::{Handout, LeaseChange, NewTrial, TrialFilter};
 
@@ -75,6 +77,8 @@ pub type StoreResult<T> = Result<T, StoreError>;
 pub struct Store {
     writer: Writer,
     reads: SqlitePool,
+    /// Stamps every stored time and decides which leases have passed.
+    clock: Arc<dyn Clock>,
 }
 
 const READERS: u32 = 4;
@@ -109,7 +113,17 @@ impl Store {
         Ok(Store {
             writer: Writer::start(conn)?,
             reads,
+            clock: Arc::new(SystemClock),
         })
+    }
+
+    /// The same database, read and stamped with `clock`'s time.
+    pub(crate) fn with_clock(self, clock: Arc<dyn Clock>) -> Store {
+        Store { clock, ..self }
+    }
+
+    fn now(&self) -> i64 {
+        self.clock.now_ms()
     }
 
     /// Finishes the queued writes, then closes every connection. The writer closes last, so
@@ -128,7 +142,7 @@ impl Store {
 
     /// Forgets the Idempotency-Key answers past their lifetime.
     pub async fn purge_idempotency(&self) -> StoreResult<u64> {
-        let before = now_ms() - idempotency::KEEP_MS;
+        let before = self.now() - idempotency::KEEP_MS;
         self.writer
             .run(move |c| idempotency::purge(c, before))
             .await

@@ -6,7 +6,7 @@ use rusqlite::{params, Connection, OptionalExtension};
 use serde::{Deserialize, Serialize};
 
 use super::idempotency::{self, Idem, Written};
-use super::rows::{now_ms, theta_json, ObservationRow};
+use super::rows::{theta_json, ObservationRow};
 use super::trials::by_id;
 use super::{Store, StoreError, StoreResult};
 use crate::trial::TrialStatus;
@@ -36,6 +36,8 @@ pub struct ObserveResult {
     pub n: i64,
 }
 
+// The next commit groups the measurement's fields (the observe rules produce it).
+#[allow(clippy::too_many_arguments)]
 fn insert(
     conn: &Connection,
     study_id: i64,
@@ -44,6 +46,7 @@ fn insert(
     tau: u64,
     y: f64,
     y_var: Option<f64>,
+    now: i64,
 ) -> StoreResult<(i64, i64)> {
     let seq: i64 = conn
         .prepare_cached(
@@ -68,7 +71,7 @@ fn insert(
         tau as i64,
         y,
         y_var,
-        now_ms()
+        now
     ])?;
     Ok((conn.last_insert_rowid(), seq))
 }
@@ -79,11 +82,12 @@ fn observe_trial(
     trial_id: i64,
     results: Vec<ResultIn>,
     idem: Option<Idem<ObserveResult>>,
+    now: i64,
 ) -> StoreResult<Written<ObserveResult>> {
-    if let Some(answer) = idempotency::replayed(conn, idem.as_ref())? {
+    if let Some(answer) = idempotency::replayed(conn, idem.as_ref(), now)? {
         return Ok(Written::Replay(answer));
     }
-    let trial = by_id(conn, trial_id)?;
+    let trial = by_id(conn, trial_id, now)?;
     if trial.study_id != study_id {
         return Err(StoreError::NotFound {
             code: ErrorCode::TrialNotFound,
@@ -146,6 +150,7 @@ fn observe_trial(
                     tau,
                     r.y,
                     r.y_var,
+                    now,
                 )?;
                 ids.push(id);
                 last_new = Some(seq);
@@ -158,14 +163,14 @@ fn observe_trial(
             "UPDATE trials SET state = 'complete', lease_expires_at = NULL, updated_at = ?
              WHERE id = ?",
         )?
-        .execute(params![now_ms(), trial_id])?;
+        .execute(params![now, trial_id])?;
     }
     // A pure repeat answers the count of its first post, so the answer is the same.
     let result = ObserveResult {
         observations: ids,
         n: last_new.unwrap_or(first_seq),
     };
-    idempotency::record(conn, idem, &result)?;
+    idempotency::record(conn, idem, &result, now)?;
     Ok(Written::Fresh(result))
 }
 
@@ -174,17 +179,20 @@ fn import(
     study_id: i64,
     obs: Import,
     idem: Option<Idem<ObserveResult>>,
+    now: i64,
 ) -> StoreResult<Written<ObserveResult>> {
-    if let Some(answer) = idempotency::replayed(conn, idem.as_ref())? {
+    if let Some(answer) = idempotency::replayed(conn, idem.as_ref(), now)? {
         return Ok(Written::Replay(answer));
     }
     // `insert` refuses a deleted study itself.
-    let (id, n) = insert(conn, study_id, None, &obs.theta, obs.tau, obs.y, obs.y_var)?;
+    let (id, n) = insert(
+        conn, study_id, None, &obs.theta, obs.tau, obs.y, obs.y_var, now,
+    )?;
     let result = ObserveResult {
         observations: vec![id],
         n,
     };
-    idempotency::record(conn, idem, &result)?;
+    idempotency::record(conn, idem, &result, now)?;
     Ok(Written::Fresh(result))
 }
 
@@ -196,8 +204,9 @@ impl Store {
         results: Vec<ResultIn>,
         idem: Option<Idem<ObserveResult>>,
     ) -> StoreResult<Written<ObserveResult>> {
+        let now = self.now();
         self.writer
-            .run(move |c| observe_trial(c, study_id, trial_id, results, idem))
+            .run(move |c| observe_trial(c, study_id, trial_id, results, idem, now))
             .await
     }
 
@@ -207,8 +216,9 @@ impl Store {
         obs: Import,
         idem: Option<Idem<ObserveResult>>,
     ) -> StoreResult<Written<ObserveResult>> {
+        let now = self.now();
         self.writer
-            .run(move |c| import(c, study_id, obs, idem))
+            .run(move |c| import(c, study_id, obs, idem, now))
             .await
     }
 

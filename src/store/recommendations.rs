@@ -3,7 +3,7 @@
 use rusqlite::params;
 use sqlx::Row;
 
-use super::rows::{now_ms, theta_from, theta_json, RecommendationRow};
+use super::rows::{theta_from, theta_json, RecommendationRow};
 use super::{Store, StoreResult};
 
 impl Store {
@@ -16,6 +16,7 @@ impl Store {
         mean: f64,
         std: Option<f64>,
     ) -> StoreResult<()> {
+        let now = self.now();
         self.writer
             .run(move |c| {
                 c.prepare_cached(
@@ -27,7 +28,7 @@ impl Store {
                     theta_json(&theta),
                     mean,
                     std,
-                    now_ms(),
+                    now,
                     study_id
                 ])?;
                 Ok(())

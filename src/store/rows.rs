@@ -1,7 +1,5 @@
 //! What the store hands back: plain rows, decoded from their columns.
 
-use std::time::{SystemTime, UNIX_EPOCH};
-
 use serde::{Deserialize, Serialize};
 use sqlx::sqlite::{Sqlite, SqliteRow};
 
@@ -35,13 +33,6 @@ impl Columns for rusqlite::Row<'_> {
     fn get<T: Column>(&self, name: &str) -> StoreResult<T> {
         Ok(rusqlite::Row::get(self, name)?)
     }
-}
-
-/// Milliseconds since the Unix epoch: every time column holds one.
-pub fn now_ms() -> i64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_millis() as i64)
 }
 
 pub(super) fn theta_json(theta: &[f64]) -> String {

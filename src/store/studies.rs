@@ -8,7 +8,7 @@ use sqlx::sqlite::{Sqlite, SqliteArguments};
 use sqlx::SqliteConnection;
 
 use super::idempotency::{self, Idem, Written};
-use super::rows::{now_ms, Column, Columns, StudyRow, StudyStats};
+use super::rows::{Column, Columns, StudyRow, StudyStats};
 use super::{Store, StoreError, StoreResult};
 use crate::trial::TrialStatus;
 
@@ -40,13 +40,14 @@ fn create(
     name: String,
     spec: String,
     idem: Option<Idem<StudyCreated>>,
+    now: i64,
 ) -> StoreResult<Written<StudyCreated>> {
-    if let Some(answer) = idempotency::replayed(conn, idem.as_ref())? {
+    if let Some(answer) = idempotency::replayed(conn, idem.as_ref(), now)? {
         return Ok(Written::Replay(answer));
     }
     let created = match by_name(conn, &name)? {
         Some(study) if study.spec == spec => StudyCreated {
-            stats: stats(conn, study.id)?,
+            stats: stats(conn, study.id, now)?,
             study,
             created: false,
         },
@@ -57,7 +58,7 @@ fn create(
             })
         }
         None => {
-            let created_at = now_ms();
+            let created_at = now;
             conn.prepare_cached("INSERT INTO studies (name, spec, created_at) VALUES (?, ?, ?)")?
                 .execute(params![name, spec, created_at])?;
             StudyCreated {
@@ -73,7 +74,7 @@ fn create(
             }
         }
     };
-    idempotency::record(conn, idem, &created)?;
+    idempotency::record(conn, idem, &created, now)?;
     Ok(Written::Fresh(created))
 }
 
@@ -85,7 +86,10 @@ impl Store {
         spec: String,
         idem: Option<Idem<StudyCreated>>,
     ) -> StoreResult<Written<StudyCreated>> {
-        self.writer.run(move |c| create(c, name, spec, idem)).await
+        let now = self.now();
+        self.writer
+            .run(move |c| create(c, name, spec, idem, now))
+            .await
     }
 
     pub async fn study(&self, name: &str) -> StoreResult<Option<StudyRow>> {
@@ -114,7 +118,7 @@ impl Store {
         let mut conn = self.reads.acquire().await?;
         let by_status = pool_counts(
             &mut conn,
-            sqlx::query(BY_STATUS).bind(study_id).bind(now_ms()),
+            sqlx::query(BY_STATUS).bind(study_id).bind(self.now()),
         )
         .await?;
         let completed =
@@ -160,9 +164,9 @@ fn writer_counts<K: Column>(
 }
 
 /// The summary, counted inside the writing transaction.
-fn stats(conn: &Connection, study_id: i64) -> StoreResult<StudyStats> {
+fn stats(conn: &Connection, study_id: i64, now: i64) -> StoreResult<StudyStats> {
     Ok(StudyStats::from_counts(
-        writer_counts(conn, BY_STATUS, params![study_id, now_ms()])?,
+        writer_counts(conn, BY_STATUS, params![study_id, now])?,
         writer_counts(conn, COMPLETED_BY_TAU, params![study_id])?,
         writer_counts(conn, IMPORTS_BY_TAU, params![study_id])?,
     ))

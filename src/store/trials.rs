@@ -5,7 +5,7 @@ use crate::error_code::ErrorCode;
 use rusqlite::{params, Connection, OptionalExtension};
 
 use super::idempotency::{self, Idem, Written};
-use super::rows::{now_ms, theta_json, TrialRow};
+use super::rows::{theta_json, TrialRow};
 use super::{Store, StoreError, StoreResult};
 use crate::trial::TrialStatus;
 
@@ -60,12 +60,12 @@ fn no_trial(id: i64) -> StoreError {
     }
 }
 
-/// The trial, read inside the writing transaction.
-pub(super) fn by_id(conn: &Connection, id: i64) -> StoreResult<TrialRow> {
+/// The trial as it stands at `now`, read inside the writing transaction.
+pub(super) fn by_id(conn: &Connection, id: i64, now: i64) -> StoreResult<TrialRow> {
     let mut stmt = conn.prepare_cached(&format!("SELECT {COLUMNS} FROM trials WHERE id = ?"))?;
     let mut rows = stmt.query([id])?;
     match rows.next()? {
-        Some(row) => TrialRow::from_row(row, now_ms()),
+        Some(row) => TrialRow::from_row(row, now),
         None => Err(no_trial(id)),
     }
 }
@@ -77,12 +77,12 @@ fn hand_out(
     lease_seconds: i64,
     items: Vec<Handout>,
     idem: Option<Idem<Vec<TrialRow>>>,
+    now: i64,
 ) -> StoreResult<Written<Vec<TrialRow>>> {
-    if let Some(answer) = idempotency::replayed(conn, idem.as_ref())? {
+    if let Some(answer) = idempotency::replayed(conn, idem.as_ref(), now)? {
         return Ok(Written::Replay(answer));
     }
     ensure_study(conn, study_id)?;
-    let now = now_ms();
     let expires = now + lease_seconds * 1000;
     let mut trials = Vec::with_capacity(items.len());
     for item in items {
@@ -125,9 +125,9 @@ fn hand_out(
                 conn.last_insert_rowid()
             }
         };
-        trials.push(by_id(conn, id)?);
+        trials.push(by_id(conn, id, now)?);
     }
-    idempotency::record(conn, idem, &trials)?;
+    idempotency::record(conn, idem, &trials, now)?;
     Ok(Written::Fresh(trials))
 }
 
@@ -138,12 +138,12 @@ fn enqueue(
     tau: u64,
     lease_seconds: i64,
     idem: Option<Idem<TrialRow>>,
+    now: i64,
 ) -> StoreResult<Written<TrialRow>> {
-    if let Some(answer) = idempotency::replayed(conn, idem.as_ref())? {
+    if let Some(answer) = idempotency::replayed(conn, idem.as_ref(), now)? {
         return Ok(Written::Replay(answer));
     }
     ensure_study(conn, study_id)?;
-    let now = now_ms();
     conn.prepare_cached(
         "INSERT INTO trials (study_id, theta, tau, state, phase, lease_seconds, created_at,
          updated_at) VALUES (?, ?, ?, 'queued', 'user', ?, ?, ?)",
@@ -156,8 +156,8 @@ fn enqueue(
         now,
         now
     ])?;
-    let trial = by_id(conn, conn.last_insert_rowid())?;
-    idempotency::record(conn, idem, &trial)?;
+    let trial = by_id(conn, conn.last_insert_rowid(), now)?;
+    idempotency::record(conn, idem, &trial, now)?;
     Ok(Written::Fresh(trial))
 }
 
@@ -169,8 +169,13 @@ pub enum LeaseChange {
     Fail(Option<String>),
 }
 
-fn change_lease(conn: &Connection, id: i64, change: LeaseChange) -> StoreResult<TrialRow> {
-    let trial = by_id(conn, id)?;
+fn change_lease(
+    conn: &Connection,
+    id: i64,
+    change: LeaseChange,
+    now: i64,
+) -> StoreResult<TrialRow> {
+    let trial = by_id(conn, id, now)?;
     let live = match change {
         LeaseChange::Heartbeat => trial.status == TrialStatus::Pending,
         _ => matches!(trial.status, TrialStatus::Pending | TrialStatus::Queued),
@@ -184,7 +189,6 @@ fn change_lease(conn: &Connection, id: i64, change: LeaseChange) -> StoreResult<
             ),
         });
     }
-    let now = now_ms();
     match change {
         LeaseChange::Heartbeat => conn
             .prepare_cached("UPDATE trials SET lease_expires_at = ?, updated_at = ? WHERE id = ?")?
@@ -201,7 +205,7 @@ fn change_lease(conn: &Connection, id: i64, change: LeaseChange) -> StoreResult<
             )?
             .execute(params![reason, now, id])?,
     };
-    by_id(conn, id)
+    by_id(conn, id, now)
 }
 
 impl Store {
@@ -214,8 +218,9 @@ impl Store {
         items: Vec<Handout>,
         idem: Option<Idem<Vec<TrialRow>>>,
     ) -> StoreResult<Written<Vec<TrialRow>>> {
+        let now = self.now();
         self.writer
-            .run(move |c| hand_out(c, study_id, worker, lease_seconds, items, idem))
+            .run(move |c| hand_out(c, study_id, worker, lease_seconds, items, idem, now))
             .await
     }
 
@@ -228,13 +233,17 @@ impl Store {
         lease_seconds: i64,
         idem: Option<Idem<TrialRow>>,
     ) -> StoreResult<Written<TrialRow>> {
+        let now = self.now();
         self.writer
-            .run(move |c| enqueue(c, study_id, theta, tau, lease_seconds, idem))
+            .run(move |c| enqueue(c, study_id, theta, tau, lease_seconds, idem, now))
             .await
     }
 
     pub async fn change_lease(&self, id: i64, change: LeaseChange) -> StoreResult<TrialRow> {
-        self.writer.run(move |c| change_lease(c, id, change)).await
+        let now = self.now();
+        self.writer
+            .run(move |c| change_lease(c, id, change, now))
+            .await
     }
 
     pub async fn trial(&self, id: i64) -> StoreResult<TrialRow> {
@@ -243,7 +252,7 @@ impl Store {
             .fetch_optional(&self.reads)
             .await?;
         match row {
-            Some(row) => TrialRow::from_row(&row, now_ms()),
+            Some(row) => TrialRow::from_row(&row, self.now()),
             None => Err(no_trial(id)),
         }
     }
@@ -266,7 +275,7 @@ impl Store {
         study_id: i64,
         filter: TrialFilter,
     ) -> StoreResult<Vec<TrialRow>> {
-        let now = now_ms();
+        let now = self.now();
         let state_clause = match filter.status {
             None => "",
             Some(TrialStatus::Pending) => "AND state = 'pending' AND lease_expires_at > ?3",
@@ -294,7 +303,7 @@ impl Store {
         worker: &str,
         limit: usize,
     ) -> StoreResult<Vec<TrialRow>> {
-        let now = now_ms();
+        let now = self.now();
         let rows = sqlx::query(&format!(
             "SELECT {COLUMNS} FROM trials WHERE study_id = ? AND worker = ? AND state = 'pending'
              AND lease_expires_at > ? ORDER BY id LIMIT ?"

@@ -2,7 +2,9 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use besd::server::{self, App};
+use besd::service::Service;
 use besd::store::Store;
+use besd::trial::ManualClock;
 use reqwest::{Method, StatusCode};
 use serde_json::{json, Value};
 use tempfile::TempDir;
@@ -37,10 +39,23 @@ pub async fn spawn_on_store(dir: Arc<TempDir>, store: Store) -> TestApp {
     spawn(dir, store, None).await
 }
 
+/// A server whose time stands still until the test advances `clock`.
+pub async fn spawn_with_clock(clock: Arc<ManualClock>) -> TestApp {
+    let dir = Arc::new(TempDir::new().unwrap());
+    let store = Store::open(&db_path(&dir)).await.expect("database opens");
+    serve(dir, Service::with_clock(store, clock), None).await
+}
+
 async fn spawn(dir: Arc<TempDir>, store: Store, token: Option<String>) -> TestApp {
+    serve(dir, Service::new(store), token).await
+}
+
+async fn serve(dir: Arc<TempDir>, service: Service, token: Option<String>) -> TestApp {
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let base = format!("http://{}", listener.local_addr().unwrap());
-    let app = App::new(store.clone(), token.as_deref());
+    // The service's own handle, so that the test's store reads the service's clock.
+    let store = service.store().clone();
+    let app = App::with_service(Arc::new(service), token.as_deref());
     let (stop, stopped) = oneshot::channel::<()>();
     let task = tokio::spawn(server::run(listener, app, async {
         let _ = stopped.await;

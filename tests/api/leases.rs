@@ -1,13 +1,16 @@
+use std::sync::Arc;
 use std::time::Duration;
 
+use besd::trial::ManualClock;
 use reqwest::StatusCode;
 use serde_json::json;
 
-use crate::helpers::{assert_error, spawn_app};
+use crate::helpers::{assert_error, spawn_app, spawn_with_clock};
 
 #[tokio::test]
 async fn an_expired_lease_frees_the_trial_and_a_late_result_still_counts() {
-    let app = spawn_app().await;
+    let clock = Arc::new(ManualClock::starting_now());
+    let app = spawn_with_clock(clock.clone()).await;
     app.create_study("l", json!({})).await;
     let short = app
         .suggest(json!({"study": "l", "worker": "w1", "lease_seconds": 1}))
@@ -23,7 +26,7 @@ async fn an_expired_lease_frees_the_trial_and_a_late_result_still_counts() {
     assert_eq!(status, StatusCode::OK, "{beat}");
     assert_eq!(beat["state"], "pending");
 
-    tokio::time::sleep(Duration::from_millis(1100)).await;
+    clock.advance(Duration::from_millis(1100));
     let (_, expired) = app.get("/studies/l/trials?state=expired").await;
     assert_eq!(expired["trials"].as_array().unwrap().len(), 1);
     assert_eq!(expired["trials"][0]["trial"], id);

@@ -2,6 +2,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use besd::store::Store;
+use besd::trial::{Clock, SystemClock};
 use reqwest::StatusCode;
 use serde_json::{json, Value};
 use sqlx::migrate::Migrator;
@@ -204,7 +205,7 @@ async fn a_database_at_schema_version_1_migrates_forward() {
         .run(&mut conn)
         .await
         .unwrap();
-    let lease_expires_at = besd::store::now_ms() + 3_600_000;
+    let lease_expires_at = SystemClock.now_ms() + 3_600_000;
     let history = [
         "INSERT INTO studies (id, name, spec, n_observations, created_at)
          VALUES (1, 's', ?, 5, 1700000000000)",

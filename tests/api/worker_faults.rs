@@ -1,9 +1,11 @@
+use std::sync::Arc;
 use std::time::Duration;
 
+use besd::trial::ManualClock;
 use reqwest::StatusCode;
 use serde_json::{json, Value};
 
-use crate::helpers::{score, spawn_app, theta_of, TestApp};
+use crate::helpers::{score, spawn_with_clock, theta_of, TestApp};
 
 /// Three studies with the same spec, seed and history: suggestions are a function of
 /// (seed, n, number of trials) and the model, so they differ only by what each study does
@@ -44,7 +46,8 @@ async fn pending(app: &TestApp, study: &str) -> Vec<Value> {
 /// still counts.
 #[tokio::test]
 async fn a_dead_workers_trial_expires_and_stops_being_a_fantasy() {
-    let app = spawn_app().await;
+    let clock = Arc::new(ManualClock::starting_now());
+    let app = spawn_with_clock(clock.clone()).await;
     for name in ["expired", "pending", "abandoned"] {
         twin(&app, name).await;
     }
@@ -76,7 +79,7 @@ async fn a_dead_workers_trial_expires_and_stops_being_a_fantasy() {
     assert_eq!(pending(&app, "abandoned").await.len(), 0);
     assert_eq!(pending(&app, "expired").await.len(), 1);
 
-    tokio::time::sleep(Duration::from_millis(1100)).await;
+    clock.advance(Duration::from_millis(1100));
     assert_eq!(pending(&app, "expired").await.len(), 0);
     assert_eq!(pending(&app, "pending").await.len(), 1);
     let (_, study) = app.get("/studies/expired").await;
