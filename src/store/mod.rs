@@ -28,10 +28,11 @@ use sqlx::sqlite::{
 use sqlx::{ConnectOptions, Connection, SqliteConnection};
 use tokio::task::spawn_blocking;
 
+pub use crate::trial::ResultIn;
 pub use crate::trial::TrialStatus;
 use crate::trial::{Clock, SystemClock};
 pub use idempotency::{Answer, Idem, IdemKey, Written};
-pub use observations::{Import, ObserveResult, ResultIn};
+pub use observations::{Import, ObserveResult};
 pub use rows::{FitRow, ObservationRow, RecommendationRow, StudyRow, StudyStats, TrialRow};
 pub use studies::StudyCreated;
 pub use trials::{Handout, LeaseChange, NewTrial, TrialFilter};

@@ -9,16 +9,9 @@ use super::idempotency::{self, Idem, Written};
 use super::rows::{theta_json, ObservationRow};
 use super::trials::by_id;
 use super::{Store, StoreError, StoreResult};
-use crate::trial::TrialStatus;
-
-/// One result of a trial at budget `tau`.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ResultIn {
-    /// `None`: the trial's own budget.
-    pub tau: Option<u64>,
-    pub y: f64,
-    pub y_var: Option<f64>,
-}
+use crate::trial::observe_rules::{
+    self, Measurement, ObservedTrial, Outcome, Recorded, Refusal, ResultIn,
+};
 
 /// An observation from outside any trial (lab history).
 #[derive(Debug, Clone)]
@@ -36,16 +29,13 @@ pub struct ObserveResult {
     pub n: i64,
 }
 
-// The next commit groups the measurement's fields (the observe rules produce it).
-#[allow(clippy::too_many_arguments)]
+/// Stores one observation and counts it in its study: its id and the study's new count.
 fn insert(
     conn: &Connection,
     study_id: i64,
     trial_id: Option<i64>,
     theta: &[f64],
-    tau: u64,
-    y: f64,
-    y_var: Option<f64>,
+    m: Measurement,
     now: i64,
 ) -> StoreResult<(i64, i64)> {
     let seq: i64 = conn
@@ -68,12 +58,39 @@ fn insert(
         trial_id,
         seq,
         theta_json(theta),
-        tau as i64,
-        y,
-        y_var,
+        m.tau as i64,
+        m.y,
+        m.y_var,
         now
     ])?;
     Ok((conn.last_insert_rowid(), seq))
+}
+
+/// The results the trial has, read inside the writing transaction.
+fn recorded(conn: &Connection, trial_id: i64) -> StoreResult<Vec<Recorded>> {
+    let mut stmt =
+        conn.prepare_cached("SELECT id, seq, tau, y, y_var FROM observations WHERE trial_id = ?")?;
+    let rows = stmt.query_map([trial_id], |row| {
+        Ok(Recorded {
+            id: row.get(0)?,
+            seq: row.get(1)?,
+            measurement: Measurement {
+                tau: row.get::<_, i64>(2)? as u64,
+                y: row.get(3)?,
+                y_var: row.get(4)?,
+            },
+        })
+    })?;
+    Ok(rows.collect::<Result<_, _>>()?)
+}
+
+fn refused(refusal: Refusal) -> StoreError {
+    let (code, message) = (refusal.code(), refusal.to_string());
+    if refusal.is_conflict() {
+        StoreError::Conflict { code, message }
+    } else {
+        StoreError::Invalid { code, message }
+    }
 }
 
 fn observe_trial(
@@ -94,81 +111,36 @@ fn observe_trial(
             message: format!("trial {trial_id} belongs to another study"),
         });
     }
-    let mut ids = Vec::with_capacity(results.len());
-    let mut last_new = None;
-    let mut first_seq = 0;
-    let results: Vec<(u64, &ResultIn)> = results
-        .iter()
-        .map(|r| (r.tau.unwrap_or(trial.tau), r))
-        .collect();
-    for (i, (tau, _)) in results.iter().enumerate() {
-        if results[..i].iter().any(|(earlier, _)| earlier == tau) {
-            return Err(StoreError::Invalid {
-                code: ErrorCode::DuplicateTau,
-                message: format!("two results for tau = {tau}"),
-            });
-        }
-    }
-    for &(tau, r) in &results {
-        if tau > trial.tau {
-            return Err(StoreError::Invalid {
-                code: ErrorCode::TauAboveTrial,
-                message: format!(
-                    "a result for tau = {tau} is above the trial's budget {}",
-                    trial.tau
-                ),
-            });
-        }
-        let existing: Option<(i64, i64, f64, Option<f64>)> = conn
-            .prepare_cached(
-                "SELECT id, seq, y, y_var FROM observations WHERE trial_id = ? AND tau = ?",
-            )?
-            .query_row(params![trial_id, tau as i64], |row| {
-                Ok((row.get(0)?, row.get(1)?, row.get(2)?, row.get(3)?))
-            })
-            .optional()?;
-        match existing {
-            Some((id, seq, y, y_var)) => {
-                if y != r.y || y_var != r.y_var {
-                    return Err(StoreError::Conflict {
-                        code: ErrorCode::ConflictingResult,
-                        message: format!(
-                            "trial {trial_id} already has y = {y}{} at tau = {tau}",
-                            y_var.map_or(String::new(), |v| format!(", y_var = {v}")),
-                        ),
-                    });
-                }
+    let recorded = recorded(conn, trial_id)?;
+    let observed = ObservedTrial {
+        id: trial_id,
+        status: trial.status,
+        tau: trial.tau,
+        recorded: &recorded,
+    };
+    let plan = observe_rules::decide(observed, &results).map_err(refused)?;
+    let mut ids = Vec::with_capacity(plan.outcomes.len());
+    let mut new_seqs = Vec::new();
+    for outcome in &plan.outcomes {
+        match *outcome {
+            Outcome::Known { id, .. } => ids.push(id),
+            Outcome::New(m) => {
+                let (id, seq) = insert(conn, study_id, Some(trial_id), &trial.theta, m, now)?;
                 ids.push(id);
-                first_seq = first_seq.max(seq);
-            }
-            None => {
-                let (id, seq) = insert(
-                    conn,
-                    study_id,
-                    Some(trial_id),
-                    &trial.theta,
-                    tau,
-                    r.y,
-                    r.y_var,
-                    now,
-                )?;
-                ids.push(id);
-                last_new = Some(seq);
+                new_seqs.push(seq);
             }
         }
     }
-    let reached_budget = results.iter().any(|(tau, _)| *tau == trial.tau);
-    if reached_budget && trial.status != TrialStatus::Complete {
+    if plan.completes {
         conn.prepare_cached(
             "UPDATE trials SET state = 'complete', lease_expires_at = NULL, updated_at = ?
              WHERE id = ?",
         )?
         .execute(params![now, trial_id])?;
     }
-    // A pure repeat answers the count of its first post, so the answer is the same.
     let result = ObserveResult {
         observations: ids,
-        n: last_new.unwrap_or(first_seq),
+        n: plan.answer_count(&new_seqs),
     };
     idempotency::record(conn, idem, &result, now)?;
     Ok(Written::Fresh(result))
@@ -185,9 +157,12 @@ fn import(
         return Ok(Written::Replay(answer));
     }
     // `insert` refuses a deleted study itself.
-    let (id, n) = insert(
-        conn, study_id, None, &obs.theta, obs.tau, obs.y, obs.y_var, now,
-    )?;
+    let measurement = Measurement {
+        tau: obs.tau,
+        y: obs.y,
+        y_var: obs.y_var,
+    };
+    let (id, n) = insert(conn, study_id, None, &obs.theta, measurement, now)?;
     let result = ObserveResult {
         observations: vec![id],
         n,

@@ -1,8 +1,10 @@
-//! The trial domain, pure: a trial's state and how a stored one reads (lease expiry), and the
-//! clock every time is read from.
+//! The trial domain, pure: a trial's state and how a stored one reads (lease expiry), which
+//! results it accepts, and the clock every time is read from.
 
 mod clock;
+pub mod observe_rules;
 mod state;
 
 pub use clock::{Clock, ManualClock, SystemClock};
+pub use observe_rules::ResultIn;
 pub use state::TrialStatus;
