@@ -28,6 +28,7 @@ use sqlx::sqlite::{
 use sqlx::{ConnectOptions, Connection, SqliteConnection};
 use tokio::task::spawn_blocking;
 
+pub use crate::trial::LeaseChange;
 pub use crate::trial::ResultIn;
 pub use crate::trial::TrialStatus;
 use crate::trial::{Clock, SystemClock};
@@ -35,7 +36,7 @@ pub use idempotency::{Answer, Idem, IdemKey, Written};
 pub use observations::{Import, ObserveResult};
 pub use rows::{FitRow, ObservationRow, RecommendationRow, StudyRow, StudyStats, TrialRow};
 pub use studies::StudyCreated;
-pub use trials::{Handout, LeaseChange, NewTrial, TrialFilter};
+pub use trials::{Handout, NewTrial, TrialFilter};
 
 use writer::Writer;
 

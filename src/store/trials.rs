@@ -7,6 +7,7 @@ use rusqlite::{params, Connection, OptionalExtension};
 use super::idempotency::{self, Idem, Written};
 use super::rows::{theta_json, TrialRow};
 use super::{Store, StoreError, StoreResult};
+use crate::trial::lease::{self, Lease, LeaseChange, LeaseWrite};
 use crate::trial::TrialStatus;
 
 /// A trial the engine chose.
@@ -161,14 +162,6 @@ fn enqueue(
     Ok(Written::Fresh(trial))
 }
 
-/// How a lease ends, or is extended.
-#[derive(Debug, Clone)]
-pub enum LeaseChange {
-    Heartbeat,
-    Abandon,
-    Fail(Option<String>),
-}
-
 fn change_lease(
     conn: &Connection,
     id: i64,
@@ -176,30 +169,26 @@ fn change_lease(
     now: i64,
 ) -> StoreResult<TrialRow> {
     let trial = by_id(conn, id, now)?;
-    let live = match change {
-        LeaseChange::Heartbeat => trial.status == TrialStatus::Pending,
-        _ => matches!(trial.status, TrialStatus::Pending | TrialStatus::Queued),
+    let held = Lease {
+        trial: id,
+        status: trial.status,
+        lease_seconds: trial.lease_seconds,
     };
-    if !live {
-        return Err(StoreError::Conflict {
-            code: ErrorCode::TrialFinished,
-            message: format!(
-                "trial {id} is {}: it has no live lease to change",
-                trial.status.as_str()
-            ),
-        });
-    }
-    match change {
-        LeaseChange::Heartbeat => conn
+    let write = lease::change(held, change, now).map_err(|refused| StoreError::Conflict {
+        code: refused.code(),
+        message: refused.to_string(),
+    })?;
+    match write {
+        LeaseWrite::Extend { expires_at } => conn
             .prepare_cached("UPDATE trials SET lease_expires_at = ?, updated_at = ? WHERE id = ?")?
-            .execute(params![now + trial.lease_seconds * 1000, now, id])?,
-        LeaseChange::Abandon => conn
+            .execute(params![expires_at, now, id])?,
+        LeaseWrite::Abandon => conn
             .prepare_cached(
                 "UPDATE trials SET state = 'abandoned', lease_expires_at = NULL, updated_at = ?
                  WHERE id = ?",
             )?
             .execute(params![now, id])?,
-        LeaseChange::Fail(reason) => conn
+        LeaseWrite::Fail { reason } => conn
             .prepare_cached(
                 "UPDATE trials SET state = 'failed', reason = ?, updated_at = ? WHERE id = ?",
             )?
