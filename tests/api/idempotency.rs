@@ -1,7 +1,11 @@
+use std::sync::Arc;
+use std::time::Duration;
+
+use besd::trial::ManualClock;
 use reqwest::{Method, StatusCode};
 use serde_json::{json, Value};
 
-use crate::helpers::{assert_error, spawn_app, TestApp};
+use crate::helpers::{assert_error, spawn_app, spawn_with_clock, TestApp};
 
 async fn post_keyed(app: &TestApp, path: &str, key: &str, body: Value) -> (StatusCode, Value) {
     app.send(
@@ -107,4 +111,27 @@ async fn a_retried_suggest_or_create_answers_the_first_answer() {
     );
     let next = post_keyed(&app, "/suggest", "s-2", json!({"study": "k", "count": 2})).await;
     assert_ne!(next.1, first.1);
+}
+
+/// The sweep forgets a key once its 24 hours are over, and not a moment before: then the same
+/// key with another body is a new request instead of a 409.
+#[tokio::test]
+async fn the_sweep_forgets_keys_after_24_hours() {
+    let clock = Arc::new(ManualClock::starting_now());
+    let app = spawn_with_clock(clock.clone()).await;
+    app.create_study("k", json!({})).await;
+    let body = |y: f64| json!({"study": "k", "theta": [0.5, 0.5], "tau": 10, "y": y});
+    let first = post_keyed(&app, "/observe", "day-1", body(1.0)).await;
+    assert_eq!(first.0, StatusCode::OK);
+
+    clock.advance(Duration::from_secs(24 * 3600 - 60));
+    assert_eq!(app.store.purge_idempotency().await.unwrap(), 0);
+    let early = post_keyed(&app, "/observe", "day-1", body(2.0)).await;
+    assert_error(&early, StatusCode::CONFLICT, "idempotency_key_reused");
+
+    clock.advance(Duration::from_secs(120));
+    assert_eq!(app.store.purge_idempotency().await.unwrap(), 1);
+    let later = post_keyed(&app, "/observe", "day-1", body(2.0)).await;
+    assert_eq!(later.0, StatusCode::OK, "{later:?}");
+    assert_ne!(later.1["observations"], first.1["observations"]);
 }
