@@ -2123,10 +2123,7 @@ components:
           type: string
           description: RFC 3339.
         phase:
-          type: string
-          description: |-
-            "initial" (space-filling design), "model" (chosen by the acquisition) or "user"
-            (enqueued with POST /trials).
+          $ref: '#/components/schemas/TrialPhase'
         tau:
           type: integer
           format: int64
@@ -2187,6 +2184,15 @@ components:
           type: array
           items:
             $ref: '#/components/schemas/TrialView'
+    TrialPhase:
+      type: string
+      description: |-
+        `initial`: the space-filling start; `model`: chosen by the strategy; `user`: enqueued
+        with POST /trials.
+      enum:
+      - initial
+      - model
+      - user
     TrialResult:
       type: object
       description: One result a trial reported.
@@ -2236,8 +2242,7 @@ components:
           - 'null'
           description: RFC 3339; null unless handed out and not finished.
         phase:
-          type: string
-          description: '"initial", "model" or "user".'
+          $ref: '#/components/schemas/TrialPhase'
         reason:
           type:
           - string

@@ -18,6 +18,7 @@ use super::idempotency::{self, answer};
 use super::studies::study_in_body;
 use super::App;
 use crate::store::{Answer, TrialRow};
+use crate::trial::TrialPhase;
 
 pub fn router() -> Router<App> {
     Router::new().route("/suggest", post(suggest))
@@ -48,9 +49,7 @@ pub struct SuggestedTrial {
     pub tau: u64,
     /// RFC 3339.
     pub lease_expires_at: String,
-    /// "initial" (space-filling design), "model" (chosen by the acquisition) or "user"
-    /// (enqueued with POST /trials).
-    pub phase: String,
+    pub phase: TrialPhase,
     /// The acquisition value of the trial (gain per cost for besd); absent when none.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub acquisition: Option<f64>,
@@ -71,7 +70,7 @@ fn render(trials: &Vec<TrialRow>) -> Answer {
             theta: t.theta.clone(),
             tau: t.tau,
             lease_expires_at: t.lease_expires_at.map(rfc3339).unwrap_or_default(),
-            phase: t.phase.clone(),
+            phase: t.phase,
             acquisition: t.acquisition,
         })
         .collect();

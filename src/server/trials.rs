@@ -18,6 +18,7 @@ use super::studies::study_in_body;
 use super::App;
 use crate::service::TrialWithResults;
 use crate::store::{Answer, LeaseChange, ObservationRow, TrialFilter, TrialRow, TrialStatus};
+use crate::trial::TrialPhase;
 
 pub fn router() -> Router<App> {
     Router::new()
@@ -44,8 +45,7 @@ pub struct TrialView {
     pub theta: Vec<f64>,
     pub tau: u64,
     pub state: TrialStatus,
-    /// "initial", "model" or "user".
-    pub phase: String,
+    pub phase: TrialPhase,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub acquisition: Option<f64>,
     pub worker: Option<String>,
@@ -67,7 +67,7 @@ impl TrialView {
             theta: t.theta.clone(),
             tau: t.tau,
             state: t.status,
-            phase: t.phase.clone(),
+            phase: t.phase,
             acquisition: t.acquisition,
             worker: t.worker.clone(),
             lease_expires_at: t.lease_expires_at.filter(|_| live).map(rfc3339),

@@ -6,7 +6,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use super::{Service, ServiceResult, Study};
-use crate::engine::{Phase, Trial};
+use crate::engine::Trial;
 use crate::store::{
     Handout, Idem, LeaseChange, NewTrial, ObservationRow, TrialFilter, TrialRow, Written,
 };
@@ -80,10 +80,7 @@ impl Service {
                 Handout::New(NewTrial {
                     theta: s.theta,
                     tau: s.tau,
-                    phase: match s.phase {
-                        Phase::Initial => "initial",
-                        Phase::Model => "model",
-                    },
+                    phase: s.phase.into(),
                     acquisition: s.acquisition.filter(|a| a.is_finite()),
                     tag: s.tag,
                 })

@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 use sqlx::sqlite::{Sqlite, SqliteRow};
 
 use super::{StoreError, StoreResult};
-use crate::trial::TrialStatus;
+use crate::trial::{TrialPhase, TrialStatus};
 
 /// A value both drivers can read out of a column.
 pub(super) trait Column:
@@ -75,8 +75,7 @@ pub struct TrialRow {
     pub theta: Vec<f64>,
     pub tau: u64,
     pub status: TrialStatus,
-    /// "initial", "model" or "user" (enqueued by POST /trials).
-    pub phase: String,
+    pub phase: TrialPhase,
     pub acquisition: Option<f64>,
     pub tag: Option<String>,
     pub worker: Option<String>,
@@ -91,6 +90,7 @@ impl TrialRow {
     pub(super) fn from_row(row: &impl Columns, now: i64) -> StoreResult<Self> {
         let lease_expires_at: Option<i64> = row.get("lease_expires_at")?;
         let state: String = row.get("state")?;
+        let phase: String = row.get("phase")?;
         let tau: i64 = row.get("tau")?;
         Ok(TrialRow {
             id: row.get("id")?,
@@ -100,7 +100,8 @@ impl TrialRow {
             tau: tau as u64,
             status: TrialStatus::at(&state, lease_expires_at, now)
                 .ok_or_else(|| StoreError::Unavailable(format!("corrupt state {state:?}")))?,
-            phase: row.get("phase")?,
+            phase: TrialPhase::parse(&phase)
+                .ok_or_else(|| StoreError::Unavailable(format!("corrupt phase {phase:?}")))?,
             acquisition: row.get("acquisition")?,
             tag: row.get("tag")?,
             worker: row.get("worker")?,

@@ -8,15 +8,14 @@ use super::idempotency::{self, Idem, Written};
 use super::rows::{theta_json, TrialRow};
 use super::{Store, StoreError, StoreResult};
 use crate::trial::lease::{self, Lease, LeaseChange, LeaseWrite};
-use crate::trial::TrialStatus;
+use crate::trial::{TrialPhase, TrialStatus};
 
 /// A trial the engine chose.
 #[derive(Debug, Clone)]
 pub struct NewTrial {
     pub theta: Vec<f64>,
     pub tau: u64,
-    /// "initial" or "model".
-    pub phase: &'static str,
+    pub phase: TrialPhase,
     pub acquisition: Option<f64>,
     pub tag: Option<String>,
 }
@@ -114,7 +113,7 @@ fn hand_out(
                     study_id,
                     theta_json(&t.theta),
                     t.tau as i64,
-                    t.phase,
+                    t.phase.as_str(),
                     t.acquisition,
                     t.tag,
                     worker,

@@ -4,9 +4,11 @@
 mod clock;
 pub mod lease;
 pub mod observe_rules;
+mod phase;
 mod state;
 
 pub use clock::{Clock, ManualClock, SystemClock};
 pub use lease::LeaseChange;
 pub use observe_rules::ResultIn;
+pub use phase::TrialPhase;
 pub use state::TrialStatus;
