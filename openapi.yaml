@@ -1620,7 +1620,7 @@ components:
         status:
           type: string
           description: Always "ok" when the server answers.
-    ModelView:
+    ModelSnapshot:
       type: object
       description: 'The fitted model, in the terms of docs/model.md: enough to recompute the posterior.'
       required:
@@ -1633,11 +1633,6 @@ components:
       - jitter
       - n
       properties:
-        fitted_at:
-          type:
-          - string
-          - 'null'
-          description: RFC 3339 time of the fit in use; null before the first fit is stored.
         jitter:
           type: number
           format: double
@@ -1675,6 +1670,17 @@ components:
           type: number
           format: double
           description: τ_max.
+    ModelView:
+      allOf:
+      - $ref: '#/components/schemas/ModelSnapshot'
+      - type: object
+        properties:
+          fitted_at:
+            type:
+            - string
+            - 'null'
+            description: RFC 3339 time of the fit in use; null before the first fit is stored.
+      description: The fitted model and when it was fitted.
     ObservationList:
       type: object
       required:

@@ -38,16 +38,23 @@ impl Fit {
     }
 }
 
-/// Exactly `GET /studies/{name}/model` (docs/model.md).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// The fitted model, in the terms of docs/model.md: enough to recompute the posterior.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 pub struct ModelSnapshot {
+    /// m, the constant prior mean.
     pub prior_mean: f64,
+    /// σ², the prior variance of f at τ_max.
     pub signal_variance: f64,
+    /// ρ_j in θ's units.
     pub length_scales: Vec<f64>,
+    /// S (2×2), normalised so that φ(τ_max)ᵀ S φ(τ_max) = 1.
     pub tau_covariance: [[f64; 2]; 2],
+    /// τ_max.
     pub tau_scale: f64,
+    /// λ.
     pub noise_variance: f64,
     pub jitter: f64,
+    /// Observations in the fit.
     pub n: usize,
 }
 

@@ -13,6 +13,7 @@ use super::error::{AppError, ErrorBody};
 use super::extract::{JsonBody, Path, Query};
 use super::studies::study_in_body;
 use super::App;
+use crate::engine::ModelSnapshot;
 use crate::service::Study;
 
 pub fn router() -> Router<App> {
@@ -228,24 +229,11 @@ pub async fn acquisition(
     Ok(Json(AcquisitionResponse { gis, gis_per_cost }))
 }
 
-/// The fitted model, in the terms of docs/model.md: enough to recompute the posterior.
+/// The fitted model and when it was fitted.
 #[derive(Debug, Serialize, ToSchema)]
 pub struct ModelView {
-    /// m, the constant prior mean.
-    pub prior_mean: f64,
-    /// σ², the prior variance of f at τ_max.
-    pub signal_variance: f64,
-    /// ρ_j in θ's units.
-    pub length_scales: Vec<f64>,
-    /// S (2×2), normalised so that φ(τ_max)ᵀ S φ(τ_max) = 1.
-    pub tau_covariance: [[f64; 2]; 2],
-    /// τ_max.
-    pub tau_scale: f64,
-    /// λ.
-    pub noise_variance: f64,
-    pub jitter: f64,
-    /// Observations in the fit.
-    pub n: usize,
+    #[serde(flatten)]
+    pub model: ModelSnapshot,
     /// RFC 3339 time of the fit in use; null before the first fit is stored.
     pub fitted_at: Option<String>,
 }
@@ -269,14 +257,7 @@ pub async fn model(
     let (m, fitted_at) = app.service.model(&study).await?;
     let fitted_at = fitted_at.map(rfc3339);
     Ok(Json(ModelView {
-        prior_mean: m.prior_mean,
-        signal_variance: m.signal_variance,
-        length_scales: m.length_scales,
-        tau_covariance: m.tau_covariance,
-        tau_scale: m.tau_scale,
-        noise_variance: m.noise_variance,
-        jitter: m.jitter,
-        n: m.n,
+        model: m,
         fitted_at,
     }))
 }
