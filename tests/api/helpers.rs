@@ -108,6 +108,12 @@ impl TestApp {
             .await
     }
 
+    /// The body of a GET as text (YAML, Prometheus, CSV).
+    pub async fn get_text(&self, path: &str) -> String {
+        let response = self.request(Method::GET, path).send().await.unwrap();
+        response.text().await.unwrap()
+    }
+
     pub async fn get(&self, path: &str) -> (StatusCode, Value) {
         self.send(self.request(Method::GET, path)).await
     }

@@ -47,14 +47,7 @@ async fn committed_openapi_matches_the_code_and_the_served_copy() {
         "openapi.yaml is stale: run `cargo run -- openapi > openapi.yaml`"
     );
     let app = spawn_app().await;
-    let served = app
-        .request(Method::GET, "/openapi.yaml")
-        .send()
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+    let served = app.get_text("/openapi.yaml").await;
     assert_eq!(served, committed);
     for path in [
         "/studies:",
@@ -84,14 +77,7 @@ async fn metrics_count_requests_by_route_and_status() {
     let app = spawn_app().await;
     app.create_study("m", json!({})).await;
     app.get("/studies/nope").await;
-    let text = app
-        .request(Method::GET, "/metrics")
-        .send()
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+    let text = app.get_text("/metrics").await;
     assert!(
         text.contains(r#"besd_http_requests_total{route="/studies",method="POST",status="201"} 1"#),
         "{text}"
@@ -112,14 +98,7 @@ async fn metrics_report_the_database_size_and_each_studys_rows() {
     }
     let trial = app.suggest(json!({"study": "rows"})).await;
     assert_eq!(trial.len(), 1);
-    let text = app
-        .request(Method::GET, "/metrics")
-        .send()
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+    let text = app.get_text("/metrics").await;
     let value = |line: &str| -> i64 {
         text.lines()
             .find_map(|l| l.strip_prefix(line)?.trim().parse().ok())
