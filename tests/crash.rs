@@ -114,20 +114,20 @@ async fn create(client: &reqwest::Client, base: &str, name: &str, strategy: &str
     assert_eq!(response.status(), StatusCode::CREATED);
 }
 
+async fn get_json(client: &reqwest::Client, url: &str) -> Value {
+    let response = client.get(url).send().await.unwrap();
+    response.json().await.unwrap()
+}
+
 async fn all_observations(client: &reqwest::Client, base: &str, study: &str) -> Vec<Value> {
     let mut all = Vec::new();
     loop {
         let after = all.last().map_or(0, |o: &Value| o["id"].as_i64().unwrap());
-        let page: Value = client
-            .get(format!(
-                "{base}/studies/{study}/observations?after={after}&limit=1000"
-            ))
-            .send()
-            .await
-            .unwrap()
-            .json()
-            .await
-            .unwrap();
+        let page = get_json(
+            client,
+            &format!("{base}/studies/{study}/observations?after={after}&limit=1000"),
+        )
+        .await;
         let rows = page["observations"].as_array().unwrap().clone();
         if rows.is_empty() {
             return all;
@@ -373,23 +373,13 @@ async fn a_backup_under_load_holds_every_acknowledged_observation() {
     // Once the writers are done, a copy answers exactly as the original.
     let quiet = dir.path().join("quiet.db");
     tokio::task::block_in_place(|| backup(&quiet));
-    let recommendation = |base: String| {
-        let client = client.clone();
-        async move {
-            let r: Value = client
-                .get(format!("{base}/recommendation?study=live"))
-                .send()
-                .await
-                .unwrap()
-                .json()
-                .await
-                .unwrap();
-            r
-        }
-    };
-    let original = recommendation(base.clone()).await;
+    let original = get_json(&client, &format!("{base}/recommendation?study=live")).await;
     let (mut restored, restored_base) = start(&quiet);
-    let again = recommendation(restored_base).await;
+    let again = get_json(
+        &client,
+        &format!("{restored_base}/recommendation?study=live"),
+    )
+    .await;
     assert_eq!(original["n"].as_u64(), Some((WRITERS * POSTS) as u64));
     assert_eq!(original, again);
     restored.kill().unwrap();
