@@ -5,6 +5,7 @@
 
 use std::path::Path;
 
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -114,90 +115,147 @@ impl Figure {
 
 impl Draw for Figure {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
-        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
-        root.fill(&WHITE).map_err(err)?;
         let (y0, y1) = self.y_range();
-        let mut chart = ChartBuilder::on(root)
-            .caption(
-                format!(
+        let x_end = self.budget * 1.02;
+        let mut chart = axes(
+            root,
+            Axes {
+                caption: format!(
                     "{}: test-set steps of the recommended subgoals",
                     self.task.name().to_uppercase()
                 ),
-                ("sans-serif", 22),
-            )
-            .margin(16)
-            .x_label_area_size(50)
-            .y_label_area_size(70)
-            .build_cartesian_2d(0.0..self.budget * 1.02, y0..y1)
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .x_desc("cumulative cost  Σ τ·r  (training interactions)")
-            .y_desc("mean steps to the goal (± 2 s.e.)")
-            .x_label_formatter(&|x| short(*x))
-            .y_label_formatter(&|y| format!("{y:.0}"))
-            .label_style(("sans-serif", 14))
-            .axis_desc_style(("sans-serif", 16))
-            .light_line_style(WHITE.mix(0.0))
-            .draw()
-            .map_err(err)?;
-
+                x: 0.0..x_end,
+                y: y0..y1,
+                x_desc: "cumulative cost  Σ τ·r  (training interactions)",
+                y_desc: "mean steps to the goal (± 2 s.e.)",
+                y_decimals: 0,
+            },
+        )?;
         for (algorithm, bands) in &self.series {
-            let color = colour(*algorithm);
             if bands.is_empty() {
                 continue;
             }
-            let mut outline: Vec<(f64, f64)> = bands
+            let points: Vec<(f64, f64, f64)> = bands
                 .iter()
-                .map(|b| (b.cost, b.mean + b.half_width))
+                .map(|b| (b.cost, b.mean, b.half_width))
                 .collect();
-            outline.extend(bands.iter().rev().map(|b| (b.cost, b.mean - b.half_width)));
-            chart
-                .draw_series(std::iter::once(Polygon::new(outline, color.mix(0.15))))
-                .map_err(err)?;
-            chart
-                .draw_series(LineSeries::new(
-                    bands.iter().map(|b| (b.cost, b.mean)),
-                    color.stroke_width(2),
-                ))
-                .map_err(err)?
-                .label(label(*algorithm))
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                });
+            let color = colour(*algorithm);
+            band(&mut chart, &points, color, label(*algorithm))?;
             chart
                 .draw_series(
                     bands
                         .iter()
                         .map(|b| Circle::new((b.cost, b.mean), 3, color.filled())),
                 )
-                .map_err(err)?;
+                .map_err(|e| e.to_string())?;
         }
         if let Some(level) = self.level {
-            let color = colour(Algorithm::Ql);
-            chart
-                .draw_series(DashedLineSeries::new(
-                    [(0.0, level), (self.budget * 1.02, level)],
-                    8,
-                    6,
-                    color.stroke_width(2),
-                ))
-                .map_err(err)?
-                .label(label(Algorithm::Ql))
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                });
+            let algorithm = Algorithm::Ql;
+            dashed_level(
+                &mut chart,
+                level,
+                x_end,
+                colour(algorithm),
+                label(algorithm),
+            )?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font(("sans-serif", 15))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.4))
-            .draw()
-            .map_err(err)?;
-        Ok(())
+        legend(&mut chart)
     }
+}
+
+/// The frame every experiment figure shares: white, captioned, linear axes with their labels.
+pub struct Axes {
+    pub caption: String,
+    pub x: std::ops::Range<f64>,
+    pub y: std::ops::Range<f64>,
+    pub x_desc: &'static str,
+    pub y_desc: &'static str,
+    pub y_decimals: usize,
+}
+
+pub type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+pub fn axes<'a, DB: DrawingBackend>(
+    root: &'a DrawingArea<DB, Shift>,
+    spec: Axes,
+) -> Result<Chart<'a, DB>, String> {
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let mut chart = ChartBuilder::on(root)
+        .caption(spec.caption, ("sans-serif", 22))
+        .margin(16)
+        .x_label_area_size(50)
+        .y_label_area_size(70)
+        .build_cartesian_2d(spec.x, spec.y)
+        .map_err(|e| e.to_string())?;
+    let decimals = spec.y_decimals;
+    chart
+        .configure_mesh()
+        .x_desc(spec.x_desc)
+        .y_desc(spec.y_desc)
+        .x_label_formatter(&|x| short(*x))
+        .y_label_formatter(&|y| format!("{y:.decimals$}"))
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 16))
+        .light_line_style(WHITE.mix(0.0))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    Ok(chart)
+}
+
+/// A mean line with a shaded band of ± half-width around it, labelled for the legend.
+pub fn band<DB: DrawingBackend>(
+    chart: &mut Chart<'_, DB>,
+    points: &[(f64, f64, f64)],
+    color: RGBColor,
+    name: &str,
+) -> Result<(), String> {
+    let mut outline: Vec<(f64, f64)> = points.iter().map(|&(x, m, h)| (x, m + h)).collect();
+    outline.extend(points.iter().rev().map(|&(x, m, h)| (x, m - h)));
+    chart
+        .draw_series(std::iter::once(Polygon::new(outline, color.mix(0.15))))
+        .map_err(|e| e.to_string())?;
+    chart
+        .draw_series(LineSeries::new(
+            points.iter().map(|&(x, m, _)| (x, m)),
+            color.stroke_width(2),
+        ))
+        .map_err(|e| e.to_string())?
+        .label(name)
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+    Ok(())
+}
+
+/// A dashed horizontal reference level across the whole x range, labelled for the legend.
+pub fn dashed_level<DB: DrawingBackend>(
+    chart: &mut Chart<'_, DB>,
+    level: f64,
+    x_end: f64,
+    color: RGBColor,
+    name: &str,
+) -> Result<(), String> {
+    chart
+        .draw_series(DashedLineSeries::new(
+            [(0.0, level), (x_end, level)],
+            8,
+            6,
+            color.stroke_width(2),
+        ))
+        .map_err(|e| e.to_string())?
+        .label(name)
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+    Ok(())
+}
+
+/// The legend box, top right, over the data's head room.
+pub fn legend<'a, DB: DrawingBackend + 'a>(chart: &mut Chart<'a, DB>) -> Result<(), String> {
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font(("sans-serif", 15))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.4))
+        .draw()
+        .map_err(|e| e.to_string())
 }
 
 /// A figure that draws itself on any plotters backend.
