@@ -2,7 +2,6 @@
 //! joined by `;`, an absent θ is empty), so no quoting is ever needed. Numbers are written in
 //! Rust's shortest round-trip form, so the files are exact and identical between runs.
 
-use std::fmt::Write as _;
 use std::path::Path;
 
 use super::table1_curve::CheckpointRow;
@@ -79,24 +78,18 @@ pub fn format_theta(theta: Option<&[f64]>) -> String {
 }
 
 pub fn write_curves(path: &Path, rows: &[CurveRow]) -> Result<(), ExperimentError> {
-    let mut text = String::from(CURVES_HEADER);
-    text.push('\n');
-    for r in rows {
-        writeln!(
-            text,
-            "{},{},{},{},{},{},{},{}",
-            r.task,
-            r.algorithm,
-            r.seed,
-            r.iteration,
-            r.cumulative_cost,
+    write_rows(path, CURVES_HEADER, rows, |r| {
+        vec![
+            r.task.to_string(),
+            r.algorithm.to_string(),
+            r.seed.to_string(),
+            r.iteration.to_string(),
+            r.cumulative_cost.to_string(),
             format_theta(r.theta.as_deref()),
-            r.test_steps_mean,
-            r.test_log_steps_mean
-        )
-        .expect("writing to a String");
-    }
-    std::fs::write(path, text).map_err(|e| ExperimentError::io(path, e))
+            r.test_steps_mean.to_string(),
+            r.test_log_steps_mean.to_string(),
+        ]
+    })
 }
 
 /// Reads back a `curves.csv` written by [`write_curves`] (to redraw its figures).
@@ -149,41 +142,45 @@ pub fn read_curves(path: &Path) -> Result<Vec<CurveRow>, ExperimentError> {
 }
 
 pub fn write_table(path: &Path, rows: &[TableRow]) -> Result<(), ExperimentError> {
-    let mut text = String::from(TABLE_HEADER);
-    text.push('\n');
-    for r in rows {
-        writeln!(
-            text,
-            "{},{},{},{},{},{}",
-            r.task,
-            r.algorithm,
-            r.seed,
+    write_rows(path, TABLE_HEADER, rows, |r| {
+        vec![
+            r.task.to_string(),
+            r.algorithm.to_string(),
+            r.seed.to_string(),
             format_theta(r.theta.as_deref()),
-            r.test_steps_mean,
-            r.ratio
-        )
-        .expect("writing to a String");
-    }
-    std::fs::write(path, text).map_err(|e| ExperimentError::io(path, e))
+            r.test_steps_mean.to_string(),
+            r.ratio.to_string(),
+        ]
+    })
 }
 
 pub fn write_table1_curve(path: &Path, rows: &[CheckpointRow]) -> Result<(), ExperimentError> {
-    let mut text = String::from(TABLE1_CURVE_HEADER);
+    write_rows(path, TABLE1_CURVE_HEADER, rows, |r| {
+        vec![
+            r.task.to_string(),
+            r.algorithm.to_string(),
+            r.tau.to_string(),
+            r.seeds.to_string(),
+            r.steps_mean.to_string(),
+            r.plain_steps_mean.to_string(),
+            r.ratio_mean.to_string(),
+            r.ratio_se.to_string(),
+        ]
+    })
+}
+
+/// Writes `header` and one line per row, its fields joined by commas.
+fn write_rows<R>(
+    path: &Path,
+    header: &str,
+    rows: &[R],
+    fields: impl Fn(&R) -> Vec<String>,
+) -> Result<(), ExperimentError> {
+    let mut text = String::from(header);
     text.push('\n');
     for r in rows {
-        writeln!(
-            text,
-            "{},{},{},{},{},{},{},{}",
-            r.task,
-            r.algorithm,
-            r.tau,
-            r.seeds,
-            r.steps_mean,
-            r.plain_steps_mean,
-            r.ratio_mean,
-            r.ratio_se
-        )
-        .expect("writing to a String");
+        text.push_str(&fields(r).join(","));
+        text.push('\n');
     }
     std::fs::write(path, text).map_err(|e| ExperimentError::io(path, e))
 }
