@@ -14,6 +14,17 @@ fn besd(args: &[&str]) -> Output {
     Command::new(BESD).args(args).output().expect("besd runs")
 }
 
+/// `besd experiment --env gw10 --quick --seeds 1` with `extra` arguments, into `out`; it must
+/// succeed.
+fn quick_gw10(out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec!["experiment", "--env", "gw10", "--quick", "--seeds", "1"];
+    args.extend_from_slice(extra);
+    args.extend(["--out", out.to_str().unwrap()]);
+    let o = besd(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    o
+}
+
 fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
     let text = std::fs::read_to_string(path).unwrap();
     let mut lines = text.lines();
@@ -36,17 +47,7 @@ const BUDGET: f64 = 20.0 * 1000.0 * 20.0;
 fn quick_gw10_writes_consistent_curves_table_and_plots() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
-    let o = besd(&[
-        "experiment",
-        "--env",
-        "gw10",
-        "--quick",
-        "--seeds",
-        "1",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = quick_gw10(&out, &[]);
     // Quiet in a pipe: no progress bars on stderr.
     assert!(
         o.stderr.is_empty(),
@@ -200,19 +201,7 @@ fn quick_gw10_writes_consistent_curves_table_and_plots() {
 
     // Deterministic per seed, whatever else runs beside it.
     let again = dir.path().join("again");
-    let o = besd(&[
-        "experiment",
-        "--env",
-        "gw10",
-        "--quick",
-        "--seeds",
-        "1",
-        "--algorithms",
-        "hyperband,ql",
-        "--out",
-        again.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    quick_gw10(&again, &["--algorithms", "hyperband,ql"]);
     let (_, second) = read_csv(&again.join("curves.csv"));
     let first: Vec<&Vec<String>> = rows
         .iter()
@@ -311,21 +300,7 @@ fn the_besd_arm_runs_through_the_server_with_worker_processes() {
     let dir = tempfile::tempdir().unwrap();
     let (_server, url) = serve(&dir.path().join("besd.db"));
     let out = dir.path().join("out");
-    let o = besd(&[
-        "experiment",
-        "--env",
-        "gw10",
-        "--quick",
-        "--seeds",
-        "1",
-        "--algorithms",
-        "besd,ql",
-        "--server",
-        &url,
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    quick_gw10(&out, &["--algorithms", "besd,ql", "--server", &url]);
     let (_, rows) = read_csv(&out.join("curves.csv"));
     let besd: Vec<&Vec<String>> = rows.iter().filter(|r| r[1] == "besd").collect();
     assert!(!besd.is_empty());
