@@ -76,8 +76,15 @@ fn free_port() -> u16 {
 }
 
 fn run(program: &str, args: &[&str]) -> Result<Output, String> {
+    run_with(program, args, &[])
+}
+
+/// Runs `program` with `args` and extra environment variables; its output if it succeeded,
+/// else what it said.
+fn run_with(program: &str, args: &[&str], env: &[(&str, &Path)]) -> Result<Output, String> {
     let output = Command::new(find(program).ok_or(format!("{program} is not installed"))?)
         .args(args)
+        .envs(env.iter().copied())
         .stdin(Stdio::null())
         .output()
         .map_err(|e| format!("{program}: {e}"))?;
@@ -258,21 +265,7 @@ PartitionName={PARTITION} Nodes={NODE} Default=YES MaxTime=INFINITE State=UP
 
     /// A Slurm client command against this cluster.
     pub fn command(&self, program: &str, args: &[&str]) -> Result<Output, String> {
-        let output = Command::new(find(program).ok_or(format!("{program} is not installed"))?)
-            .args(args)
-            .env("SLURM_CONF", &self.conf)
-            .stdin(Stdio::null())
-            .output()
-            .map_err(|e| format!("{program}: {e}"))?;
-        if output.status.success() {
-            Ok(output)
-        } else {
-            Err(format!(
-                "{program} {args:?}: {}: {}",
-                output.status,
-                String::from_utf8_lossy(&output.stderr)
-            ))
-        }
+        run_with(program, args, &[("SLURM_CONF", &self.conf)])
     }
 
     /// `sbatch` with the given environment; the job id.
