@@ -1,7 +1,7 @@
 openapi: 3.1.0
 info:
   title: besd
-  description: 'Cost-aware multi-fidelity Bayesian optimisation as a service (BESD). Every error is `{"error": {"code", "message"}}`. The bearer token is needed only when the server runs with --token.'
+  description: 'Cost-aware multi-fidelity Bayesian optimisation as a service (BESD). Every error is `{"error": {"code", "message"}}`. A bearer token is needed only when the server runs with --token or --tokens; the bearer scheme says which role each operation needs.'
   license:
     name: MIT OR Apache-2.0
     identifier: MIT OR Apache-2.0
@@ -23,6 +23,12 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorBody'
+        '403':
+          description: the token lacks the role or the study prefix
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
         '503':
           description: storage unavailable
           content:
@@ -31,7 +37,8 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
       security:
       - {}
-      - bearer: []
+      - bearer:
+        - read
   /acquisition:
     post:
       tags:
@@ -58,6 +65,12 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
         '401':
           description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '403':
+          description: the token lacks the role or the study prefix
           content:
             application/json:
               schema:
@@ -106,7 +119,61 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
       security:
       - {}
-      - bearer: []
+      - bearer:
+        - read
+  /admin/backup:
+    post:
+      tags:
+      - service
+      operationId: backup
+      requestBody:
+        content:
+          application/json:
+            schema:
+              oneOf:
+              - type: 'null'
+              - $ref: '#/components/schemas/BackupRequest'
+      responses:
+        '201':
+          description: the copy is written and passed its integrity check
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/BackupReport'
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '403':
+          description: the token lacks the role or the study prefix
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '409':
+          description: 'a file of that name exists: a backup never overwrites'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: invalid name
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '503':
+          description: 'storage unavailable: the copy could not be written or checked'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+      security:
+      - {}
+      - bearer:
+        - admin
   /healthz:
     get:
       tags:
@@ -201,6 +268,12 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorBody'
+        '403':
+          description: the token lacks the role or the study prefix
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
         '503':
           description: storage unavailable
           content:
@@ -209,7 +282,8 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
       security:
       - {}
-      - bearer: []
+      - bearer:
+        - read
   /observe:
     post:
       tags:
@@ -246,6 +320,12 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
         '401':
           description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '403':
+          description: the token lacks the role or the study prefix
           content:
             application/json:
               schema:
@@ -288,7 +368,8 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
       security:
       - {}
-      - bearer: []
+      - bearer:
+        - write
   /openapi.yaml:
     get:
       tags:
@@ -307,9 +388,16 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorBody'
+        '403':
+          description: the token lacks the role or the study prefix
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
       security:
       - {}
-      - bearer: []
+      - bearer:
+        - read
   /predict:
     post:
       tags:
@@ -336,6 +424,12 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
         '401':
           description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '403':
+          description: the token lacks the role or the study prefix
           content:
             application/json:
               schema:
@@ -384,7 +478,8 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
       security:
       - {}
-      - bearer: []
+      - bearer:
+        - read
   /recommendation:
     get:
       tags:
@@ -406,6 +501,12 @@ paths:
                 $ref: '#/components/schemas/RecommendationView'
         '401':
           description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '403':
+          description: the token lacks the role or the study prefix
           content:
             application/json:
               schema:
@@ -442,7 +543,8 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
       security:
       - {}
-      - bearer: []
+      - bearer:
+        - read
   /studies:
     get:
       tags:
@@ -461,6 +563,12 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorBody'
+        '403':
+          description: the token lacks the role or the study prefix
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
         '503':
           description: storage unavailable
           content:
@@ -469,7 +577,8 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
       security:
       - {}
-      - bearer: []
+      - bearer:
+        - read
     post:
       tags:
       - studies
@@ -515,6 +624,12 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorBody'
+        '403':
+          description: the token lacks the role or the study prefix
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
         '409':
           description: the name exists with another spec, or the Idempotency-Key is reused or in flight
           content:
@@ -547,7 +662,8 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
       security:
       - {}
-      - bearer: []
+      - bearer:
+        - write
   /studies/{name}:
     get:
       tags:
@@ -573,6 +689,12 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorBody'
+        '403':
+          description: the token lacks the role or the study prefix
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
         '404':
           description: no such study
           content:
@@ -587,7 +709,8 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
       security:
       - {}
-      - bearer: []
+      - bearer:
+        - read
     delete:
       tags:
       - studies
@@ -608,6 +731,12 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorBody'
+        '403':
+          description: the token lacks the role or the study prefix
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
         '404':
           description: no such study
           content:
@@ -622,7 +751,8 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
       security:
       - {}
-      - bearer: []
+      - bearer:
+        - admin
   /studies/{name}/dashboard:
     get:
       tags:
@@ -662,6 +792,12 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorBody'
+        '403':
+          description: the token lacks the role or the study prefix
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
         '404':
           description: no such study
           content:
@@ -688,7 +824,8 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
       security:
       - {}
-      - bearer: []
+      - bearer:
+        - read
   /studies/{name}/model:
     get:
       tags:
@@ -710,6 +847,12 @@ paths:
                 $ref: '#/components/schemas/ModelView'
         '401':
           description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '403':
+          description: the token lacks the role or the study prefix
           content:
             application/json:
               schema:
@@ -740,7 +883,8 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
       security:
       - {}
-      - bearer: []
+      - bearer:
+        - read
   /studies/{name}/observations:
     get:
       tags:
@@ -793,6 +937,12 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorBody'
+        '403':
+          description: the token lacks the role or the study prefix
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
         '404':
           description: no such study
           content:
@@ -813,7 +963,8 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
       security:
       - {}
-      - bearer: []
+      - bearer:
+        - read
   /studies/{name}/observations.svg:
     get:
       tags:
@@ -837,6 +988,12 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorBody'
+        '403':
+          description: the token lacks the role or the study prefix
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
         '404':
           description: no such study
           content:
@@ -851,7 +1008,8 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
       security:
       - {}
-      - bearer: []
+      - bearer:
+        - read
   /studies/{name}/path.svg:
     get:
       tags:
@@ -891,6 +1049,12 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorBody'
+        '403':
+          description: the token lacks the role or the study prefix
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
         '404':
           description: no such study
           content:
@@ -911,7 +1075,8 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
       security:
       - {}
-      - bearer: []
+      - bearer:
+        - read
   /studies/{name}/posterior.svg:
     get:
       tags:
@@ -951,6 +1116,12 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorBody'
+        '403':
+          description: the token lacks the role or the study prefix
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
         '404':
           description: no such study
           content:
@@ -977,7 +1148,8 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
       security:
       - {}
-      - bearer: []
+      - bearer:
+        - read
   /studies/{name}/trials:
     get:
       tags:
@@ -1025,6 +1197,12 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorBody'
+        '403':
+          description: the token lacks the role or the study prefix
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
         '404':
           description: no such study
           content:
@@ -1045,7 +1223,8 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
       security:
       - {}
-      - bearer: []
+      - bearer:
+        - read
   /suggest:
     post:
       tags:
@@ -1082,6 +1261,12 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
         '401':
           description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '403':
+          description: the token lacks the role or the study prefix
           content:
             application/json:
               schema:
@@ -1130,7 +1315,8 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
       security:
       - {}
-      - bearer: []
+      - bearer:
+        - write
   /trials:
     post:
       tags:
@@ -1167,6 +1353,12 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
         '401':
           description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '403':
+          description: the token lacks the role or the study prefix
           content:
             application/json:
               schema:
@@ -1209,7 +1401,8 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
       security:
       - {}
-      - bearer: []
+      - bearer:
+        - write
   /trials/{id}/abandon:
     post:
       tags:
@@ -1236,6 +1429,12 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorBody'
+        '403':
+          description: the token lacks the role or the study prefix
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
         '404':
           description: no such trial
           content:
@@ -1256,7 +1455,8 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
       security:
       - {}
-      - bearer: []
+      - bearer:
+        - write
   /trials/{id}/fail:
     post:
       tags:
@@ -1292,6 +1492,12 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
         '401':
           description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '403':
+          description: the token lacks the role or the study prefix
           content:
             application/json:
               schema:
@@ -1334,7 +1540,8 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
       security:
       - {}
-      - bearer: []
+      - bearer:
+        - write
   /trials/{id}/heartbeat:
     post:
       tags:
@@ -1361,6 +1568,12 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorBody'
+        '403':
+          description: the token lacks the role or the study prefix
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
         '404':
           description: no such trial
           content:
@@ -1381,7 +1594,8 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
       security:
       - {}
-      - bearer: []
+      - bearer:
+        - write
 components:
   schemas:
     AcquisitionRequest:
@@ -1433,6 +1647,44 @@ components:
             type: number
             format: double
           description: GiS(z) / cost(τ).
+    BackupReport:
+      type: object
+      description: What the backup wrote.
+      required:
+      - path
+      - bytes
+      - integrity
+      - studies
+      - observations
+      properties:
+        bytes:
+          type: integer
+          format: int64
+          minimum: 0
+        integrity:
+          type: string
+          description: 'Always `ok`: a copy that fails `PRAGMA integrity_check` is an error instead.'
+        observations:
+          type: integer
+          format: int64
+        path:
+          type: string
+          description: Where the copy is, on the server's machine.
+        studies:
+          type: integer
+          format: int64
+    BackupRequest:
+      type: object
+      properties:
+        name:
+          type:
+          - string
+          - 'null'
+          description: |-
+            The copy's file name in the backup directory: 1 to 128 of A-Z a-z 0-9 . _ -, not
+            starting with a dot (default `besd-<UTC time>.db`).
+          pattern: ^[A-Za-z0-9_-][A-Za-z0-9._-]{0,127}$
+      additionalProperties: false
     BestObservedView:
       type: object
       description: The best observation, at τ_max when there is one there.
@@ -2283,6 +2535,7 @@ components:
     bearer:
       type: http
       scheme: bearer
+      description: 'A token from --token is admin. Tokens from --tokens each have a role: `read` (GET routes, the dashboard, predict and acquisition), `write` (also suggest, observe, trial operations, creating studies) or `admin` (also deleting studies, backups, imports), and may be limited to studies whose name starts with a prefix. Each operation''s bearer requirement names the role it needs. A missing or unknown token is 401 `unauthorized`, a token without the role or the prefix 403 `forbidden`. The dashboard''s session cookie, from signing in with any token, only reads.'
 tags:
 - name: studies
   description: create, inspect and delete studies

@@ -25,8 +25,10 @@ macro_rules! error_codes {
 }
 
 error_codes! {
+    BackupExists => "backup_exists",
     ConflictingResult => "conflicting_result",
     DuplicateTau => "duplicate_tau",
+    Forbidden => "forbidden",
     IdempotencyInFlight => "idempotency_in_flight",
     IdempotencyKeyReused => "idempotency_key_reused",
     Internal => "internal",

@@ -277,9 +277,10 @@ async fn acknowledged_observations_survive_sigkill_exactly_once() {
     server.wait().unwrap();
 }
 
-/// `besd backup` while several clients keep posting: the copy is consistent (a prefix of the
+/// `POST /admin/backup` while several clients keep posting: the copy is consistent (a prefix of the
 /// history, every value as acknowledged), holds every observation acknowledged before the backup
-/// began, and a server started on a copy answers the recommendation the original does.
+/// began, and a server started on a copy (then one `besd backup` took) answers the
+/// recommendation the original does.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_backup_under_load_holds_every_acknowledged_observation() {
     const POSTS: usize = 80;
@@ -329,9 +330,20 @@ async fn a_backup_under_load_holds_every_acknowledged_observation() {
         assert!(out_put.status.success(), "{out_put:?}");
         String::from_utf8(out_put.stdout).unwrap()
     };
+    // Under load through the server (`POST /admin/backup`), once quiet through the command:
+    // the two run the same code.
+    let said: Value = client
+        .post(format!("{base}/admin/backup"))
+        .json(&json!({"name": "under-load.db"}))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
     let snap = dir.path().join("under-load.db");
-    let said = tokio::task::block_in_place(|| backup(&snap));
-    assert!(said.contains("integrity ok"), "{said}");
+    assert_eq!(said["path"], snap.display().to_string(), "{said}");
+    assert_eq!(said["integrity"], "ok", "{said}");
     let still_writing = acked.read().unwrap().len() < WRITERS * POSTS;
     for w in writers {
         w.await.unwrap();
@@ -344,6 +356,11 @@ async fn a_backup_under_load_holds_every_acknowledged_observation() {
         ids,
         (1..=ids.len() as i64).collect::<Vec<_>>(),
         "a prefix of the history"
+    );
+    assert_eq!(
+        said["observations"].as_u64(),
+        Some(ids.len() as u64),
+        "{said}"
     );
     let y_of: HashMap<i64, f64> = stored
         .iter()

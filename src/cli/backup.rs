@@ -36,7 +36,9 @@ pub(crate) fn run(args: BackupArgs) -> Result<(), CliError> {
             );
             Ok(())
         }
-        Err(StoreError::Invalid { message, .. }) => Err(CliError::usage(message)),
+        Err(StoreError::Invalid { message, .. } | StoreError::Conflict { message, .. }) => {
+            Err(CliError::usage(message))
+        }
         Err(e) => Err(anyhow::anyhow!("backup of {} failed: {e}", args.db.display()).into()),
     }
 }

@@ -13,6 +13,7 @@ mod openapi;
 mod run;
 mod serve;
 mod simulate;
+mod token;
 mod worker;
 
 /// What a subcommand can fail with: a usage error (exit status 2) or anything else (1).
@@ -53,6 +54,8 @@ pub(crate) enum Command {
     Healthcheck(healthcheck::HealthcheckArgs),
     /// A consistent copy of a database while its server keeps writing.
     Backup(backup::BackupArgs),
+    /// Tokens for `serve --tokens`: `besd token hash` prints one's hash.
+    Token(token::TokenArgs),
     /// Score one subgoal design on one environment of a simulated task.
     Simulate(simulate::Args),
     /// Serve a study with simulated trials: suggest, simulate, observe.
@@ -74,6 +77,7 @@ pub fn main() -> ExitCode {
         Command::Openapi => openapi::run(),
         Command::Healthcheck(args) => healthcheck::run(args),
         Command::Backup(args) => backup::run(args),
+        Command::Token(args) => token::run(args),
         Command::Simulate(args) => simulate::run(args),
         Command::Worker(args) => worker::run(args),
         Command::Run(args) => run::run(args),

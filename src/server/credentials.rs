@@ -1,6 +1,6 @@
-//! The bearer token as the server keeps it (its SHA-256 digest, never the token itself) and
-//! the dashboard's session cookie derived from it. Both the auth middleware and the sign-in
-//! form check credentials here, in constant time, so neither content nor length leaks.
+//! A bearer token as the server keeps it (its SHA-256 digest, never the token itself) and
+//! the dashboard's session cookie derived from it, checked in constant time so that neither
+//! content nor length leaks.
 
 use axum::http::{header, HeaderMap};
 use sha2::{Digest, Sha256};
@@ -11,11 +11,6 @@ pub const COOKIE: &str = "besd_session";
 
 pub fn digest(token: &str) -> [u8; 32] {
     Sha256::digest(token.as_bytes()).into()
-}
-
-/// Whether `presented` is the token whose digest is `expected`.
-pub fn token_matches(presented: &str, expected: &[u8; 32]) -> bool {
-    bool::from(digest(presented).ct_eq(expected))
 }
 
 /// The cookie's value: derived from the token, so the token itself never sits in a browser.

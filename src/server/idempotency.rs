@@ -1,6 +1,7 @@
 //! The Idempotency-Key header: a retry with the same key and body answers the first answer
 //! and changes nothing; the same key with another body, or while the first request still
-//! runs, is 409. The store keeps answers in the effect's own transaction.
+//! runs, is 409. The store keeps what the effect did in the effect's own transaction and hands
+//! it back; the answer is rendered here, after, from that value alone.
 
 use crate::error_code::ErrorCode;
 use std::collections::HashSet;
@@ -8,12 +9,13 @@ use std::sync::Mutex;
 
 use axum::http::{header, HeaderMap, HeaderValue};
 use axum::response::{IntoResponse, Response};
+use serde::de::DeserializeOwned;
 use serde::Serialize;
 use serde_json::Value;
 
 use super::error::AppError;
 use super::App;
-use crate::store::{Answer, Idem, IdemKey, Written};
+use crate::store::{Answer, IdemKey, Written};
 
 pub const HEADER: &str = "idempotency-key";
 
@@ -42,22 +44,16 @@ impl Drop for Claim {
 pub enum Begin {
     /// No key: nothing to deduplicate.
     None,
-    /// The key already has an answer.
+    /// The key was used before: the first request's answer.
     Replay(Response),
     Claimed(Claim),
 }
 
 impl Begin {
-    /// The key and how to render the answer to store with the effect.
-    pub fn idem<T>(
-        &self,
-        render: impl FnOnce(&T) -> Answer + Send + Sync + 'static,
-    ) -> Option<Idem<T>> {
+    /// The key to store the effect under.
+    pub fn key(&self) -> Option<IdemKey> {
         match self {
-            Begin::Claimed(claim) => Some(Idem {
-                key: claim.key.clone(),
-                render: Box::new(render),
-            }),
+            Begin::Claimed(claim) => Some(claim.key.clone()),
             _ => None,
         }
     }
@@ -78,12 +74,14 @@ fn parse_key(headers: &HeaderMap) -> Result<Option<String>, AppError> {
     }
 }
 
-/// Claims the request's key (if any) or finds its stored answer.
-pub async fn begin(
+/// Claims the request's key (if any), or answers what the key's first request did, rendered
+/// by `render` as a fresh effect would be.
+pub async fn begin<T: DeserializeOwned>(
     app: &App,
     route: &'static str,
     headers: &HeaderMap,
     body: &Value,
+    render: fn(&T) -> Answer,
 ) -> Result<Begin, AppError> {
     let Some(key) = parse_key(headers)? else {
         return Ok(Begin::None);
@@ -112,8 +110,8 @@ pub async fn begin(
         key,
         inflight: app.clone(),
     };
-    match app.service.idempotent_answer(&claim.key).await? {
-        Some(answer) => Ok(Begin::Replay(respond(answer))),
+    match app.service.replay::<T>(&claim.key).await? {
+        Some(written) => Ok(Begin::Replay(finish(written, render))),
         None => Ok(Begin::Claimed(claim)),
     }
 }
@@ -137,10 +135,11 @@ pub fn respond(answer: Answer) -> Response {
     response
 }
 
-/// The response for a store write: the fresh effect rendered, or the stored answer.
+/// The response for a store write: what it did rendered, whether now or under the key
+/// before (or the answer a server from before stored).
 pub fn finish<T>(written: Written<T>, render: impl FnOnce(&T) -> Answer) -> Response {
     match written {
-        Written::Fresh(value) => respond(render(&value)),
-        Written::Replay(answer) => respond(answer),
+        Written::Fresh(value) | Written::Replay(value) => respond(render(&value)),
+        Written::Answered(answer) => respond(answer),
     }
 }

@@ -1,5 +1,7 @@
 //! The HTTP service: shared state, one router per resource, and the serve loop.
 
+pub mod access;
+mod admin;
 mod auth;
 mod credentials;
 mod dashboard;
@@ -17,10 +19,12 @@ mod request_id;
 mod serve;
 mod studies;
 mod suggest;
+pub mod tokens;
 mod trials;
 
 use std::future::Future;
 use std::ops::Deref;
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -34,6 +38,7 @@ use error::AppError;
 use domain::StudyName;
 use idempotency::InFlight;
 use metrics::Metrics;
+use tokens::Tokens;
 
 use crate::service::{Service, Study};
 use crate::store::Store;
@@ -46,8 +51,18 @@ pub struct Inner {
     service: Arc<Service>,
     metrics: Metrics,
     inflight: InFlight,
-    /// SHA-256 of the bearer token, when one is required.
-    token: Option<[u8; 32]>,
+    /// The accepted tokens (as digests), when a token is required.
+    tokens: Option<Tokens>,
+    backup_dir: Option<PathBuf>,
+}
+
+/// How a server is set up beyond its service.
+#[derive(Debug, Clone, Default)]
+pub struct Options {
+    /// `None`: the server is open (no token needed).
+    pub tokens: Option<Tokens>,
+    /// Where `POST /admin/backup` writes; `None`: the database's directory.
+    pub backup_dir: Option<PathBuf>,
 }
 
 impl Deref for App {
@@ -62,12 +77,22 @@ impl App {
         App::with_service(Arc::new(Service::new(store)), token)
     }
 
+    /// `token`, if any, is one admin token (`--token`).
     pub fn with_service(service: Arc<Service>, token: Option<&str>) -> App {
+        let options = Options {
+            tokens: token.map(Tokens::single_admin),
+            ..Options::default()
+        };
+        App::with_options(service, options)
+    }
+
+    pub fn with_options(service: Arc<Service>, options: Options) -> App {
         App(Arc::new(Inner {
             service,
             metrics: Metrics::default(),
             inflight: InFlight::default(),
-            token: token.map(credentials::digest),
+            tokens: options.tokens,
+            backup_dir: options.backup_dir,
         }))
     }
 
@@ -99,6 +124,7 @@ pub fn router(app: App) -> Router {
         .merge(model::router())
         .merge(health::router())
         .merge(openapi::router())
+        .merge(admin::router())
         .fallback(error::no_route)
         .method_not_allowed_fallback(error::wrong_method)
         .layer(axum::middleware::from_fn_with_state(

@@ -168,13 +168,10 @@ pub async fn observe(
     let JsonBody { value: req, raw } = body;
     let study = study_in_body(&app, &req.study).await?;
     let observe = parse(&study, req)?;
-    let begin = idempotency::begin(&app, "POST /observe", &headers, &raw).await?;
+    let begin = idempotency::begin(&app, "POST /observe", &headers, &raw, render).await?;
     if let idempotency::Begin::Replay(response) = begin {
         return Ok(response);
     }
-    let written = app
-        .service
-        .observe(&study, observe, begin.idem(render))
-        .await?;
+    let written = app.service.observe(&study, observe, begin.key()).await?;
     Ok(idempotency::finish(written, render))
 }

@@ -6,7 +6,7 @@ use axum::extract::State;
 use axum::http::{HeaderMap, StatusCode};
 use axum::response::Response;
 use axum::routing::{get, post};
-use axum::{Json, Router};
+use axum::{Extension, Json, Router};
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
@@ -14,6 +14,7 @@ use super::domain::{parse_lease, rfc3339, StudyName};
 use super::error::{AppError, ErrorBody};
 use super::extract::{JsonBody, Path};
 use super::idempotency::{self, answer};
+use super::tokens::Access;
 use super::App;
 use crate::rl::Task;
 use crate::service::{BudgetCost, ServiceError, Study, StudyConfig, StudySummary};
@@ -166,14 +167,12 @@ pub async fn create(
     body: JsonBody<CreateStudy>,
 ) -> Result<Response, AppError> {
     let config = body.value.parse()?;
-    let begin = idempotency::begin(&app, "POST /studies", &headers, &body.raw).await?;
+    let begin =
+        idempotency::begin(&app, "POST /studies", &headers, &body.raw, render_created).await?;
     if let idempotency::Begin::Replay(response) = begin {
         return Ok(response);
     }
-    let written = app
-        .service
-        .create_study(&config, begin.idem(render_created))
-        .await?;
+    let written = app.service.create_study(&config, begin.key()).await?;
     Ok(idempotency::finish(written, render_created))
 }
 
@@ -184,10 +183,17 @@ pub async fn create(
         (status = 503, description = "storage unavailable", body = ErrorBody),
     ),
     security((), ("bearer" = [])))]
-pub async fn list(State(app): State<App>) -> Result<Json<StudyList>, AppError> {
+pub async fn list(
+    State(app): State<App>,
+    Extension(caller): Extension<Access>,
+) -> Result<Json<StudyList>, AppError> {
     let studies = app.service.studies().await?;
     Ok(Json(StudyList {
-        studies: studies.iter().map(StudyView::new).collect(),
+        studies: studies
+            .iter()
+            .filter(|s| caller.may_see(&s.study.name))
+            .map(StudyView::new)
+            .collect(),
     }))
 }
 

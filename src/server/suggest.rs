@@ -112,14 +112,14 @@ pub async fn suggest(
         Some(seconds) => parse_lease(seconds)?,
         None => study.lease_seconds(),
     };
-    let begin = idempotency::begin(&app, "POST /suggest", &headers, &raw).await?;
+    let begin = idempotency::begin(&app, "POST /suggest", &headers, &raw, render).await?;
     if let idempotency::Begin::Replay(response) = begin {
         return Ok(response);
     }
 
     let suggested = app
         .service
-        .suggest(&study, worker, count, lease, begin.idem(render))
+        .suggest(&study, worker, count, lease, begin.key())
         .await?;
     if let Some(time) = suggested.model_time {
         app.metrics.record_suggest(time);

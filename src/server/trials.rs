@@ -129,13 +129,13 @@ pub async fn enqueue(
     let JsonBody { value: req, raw } = body;
     let study = study_in_body(&app, &req.study).await?;
     let point = Point::parse(&study.spec, req.theta, req.tau)?;
-    let begin = idempotency::begin(&app, "POST /trials", &headers, &raw).await?;
+    let begin = idempotency::begin(&app, "POST /trials", &headers, &raw, render_enqueued).await?;
     if let idempotency::Begin::Replay(response) = begin {
         return Ok(response);
     }
     let written = app
         .service
-        .enqueue(&study, point.theta, point.tau, begin.idem(render_enqueued))
+        .enqueue(&study, point.theta, point.tau, begin.key())
         .await?;
     Ok(idempotency::finish(written, render_enqueued))
 }

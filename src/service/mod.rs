@@ -37,7 +37,7 @@ pub use trials::{Suggested, TrialWithResults};
 
 use engines::Engines;
 
-use crate::store::{Answer, IdemKey, Sizes, Store};
+use crate::store::{Backup, IdemKey, Sizes, Store, Written};
 use crate::trial::{Clock, SystemClock};
 
 /// The application: cheap to share behind an `Arc`.
@@ -98,9 +98,17 @@ impl Service {
         self.engines.forget(study.id);
     }
 
-    /// The answer already stored under an Idempotency-Key (refused when the body differs).
-    pub async fn idempotent_answer(&self, key: &IdemKey) -> ServiceResult<Option<Answer>> {
-        Ok(self.store.idempotent_answer(key).await?)
+    /// What already happened under an Idempotency-Key (refused when the body differs).
+    pub async fn replay<T: serde::de::DeserializeOwned>(
+        &self,
+        key: &IdemKey,
+    ) -> ServiceResult<Option<Written<T>>> {
+        Ok(self.store.replay(key).await?)
+    }
+
+    /// A consistent copy of the database at `out` (which must not exist), taken while serving.
+    pub async fn backup(&self, out: &std::path::Path) -> ServiceResult<Backup> {
+        Ok(self.store.backup(out).await?)
     }
 
     /// Observations over every study.

@@ -2,7 +2,7 @@
 //! the engine learns it on the next operation that needs the model.
 
 use super::{Service, ServiceResult, Study};
-use crate::store::{Idem, Import, ObservationRow, ObserveResult, ResultIn, Written};
+use crate::store::{IdemKey, Import, ObservationRow, ObserveResult, ResultIn, Written};
 
 /// What an observe post means, once checked against the study.
 #[derive(Debug, Clone)]
@@ -16,7 +16,7 @@ impl Service {
         &self,
         study: &Study,
         observe: Observe,
-        idem: Option<Idem<ObserveResult>>,
+        idem: Option<IdemKey>,
     ) -> ServiceResult<Written<ObserveResult>> {
         Ok(match observe {
             Observe::Trial { trial, results } => {

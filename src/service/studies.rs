@@ -3,7 +3,7 @@
 use std::sync::Arc;
 
 use super::{CostLedger, Service, ServiceResult, Study, StudyConfig};
-use crate::store::{Idem, StudyCreated, StudyStats, Written};
+use crate::store::{IdemKey, StudyCreated, StudyStats, Written};
 
 /// A study with what its summary is made of: counts by trial state, and what it has cost.
 #[derive(Debug, Clone)]
@@ -41,7 +41,7 @@ impl Service {
     pub async fn create_study(
         &self,
         config: &StudyConfig,
-        idem: Option<Idem<StudyCreated>>,
+        idem: Option<IdemKey>,
     ) -> ServiceResult<Written<StudyCreated>> {
         let spec = serde_json::to_string(config).expect("configs serialise");
         Ok(self

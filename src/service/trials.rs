@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use super::{Service, ServiceResult, Study};
 use crate::engine::Trial;
 use crate::store::{
-    Handout, Idem, LeaseChange, NewTrial, ObservationRow, TrialFilter, TrialRow, Written,
+    Handout, IdemKey, LeaseChange, NewTrial, ObservationRow, TrialFilter, TrialRow, Written,
 };
 
 /// A suggestion's trials, and how long the engine took to choose the new ones.
@@ -44,7 +44,7 @@ impl Service {
         worker: Option<String>,
         count: usize,
         lease_seconds: i64,
-        idem: Option<Idem<Vec<TrialRow>>>,
+        idem: Option<IdemKey>,
     ) -> ServiceResult<Suggested> {
         let mut engine = self.engines.lock(study, &self.store).await;
         let mut items = Vec::with_capacity(count);
@@ -101,7 +101,7 @@ impl Service {
         study: &Study,
         theta: Vec<f64>,
         tau: u64,
-        idem: Option<Idem<TrialRow>>,
+        idem: Option<IdemKey>,
     ) -> ServiceResult<Written<TrialRow>> {
         Ok(self
             .store
@@ -118,6 +118,11 @@ impl Service {
         let trial = self.store.change_lease(trial, change).await?;
         let results = self.store.results_of(&[trial.id]).await?;
         Ok(TrialWithResults { trial, results })
+    }
+
+    /// The name of the study trial `id` belongs to (none when there is no such trial).
+    pub async fn study_of_trial(&self, id: i64) -> ServiceResult<Option<String>> {
+        Ok(self.store.study_of_trial(id).await?)
     }
 
     /// The study's trials that pass `filter`, in id order, each with its results.

@@ -26,8 +26,8 @@ pub struct Backup {
 /// `PRAGMA integrity_check`.
 pub fn backup(db: &Path, out: &Path) -> Result<Backup, StoreError> {
     if out.exists() {
-        return Err(StoreError::Invalid {
-            code: ErrorCode::InvalidRequest,
+        return Err(StoreError::Conflict {
+            code: ErrorCode::BackupExists,
             message: format!(
                 "{} exists already: a backup never overwrites",
                 out.display()
@@ -93,6 +93,12 @@ mod tests {
             .query_row("SELECT sum(y) FROM observations", [], |r| r.get(0))
             .unwrap();
         assert_eq!(sum, 0.875);
-        assert!(matches!(backup(&db, &out), Err(StoreError::Invalid { .. })));
+        assert!(matches!(
+            backup(&db, &out),
+            Err(StoreError::Conflict {
+                code: ErrorCode::BackupExists,
+                ..
+            })
+        ));
     }
 }

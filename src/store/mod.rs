@@ -35,7 +35,7 @@ pub use crate::trial::ResultIn;
 pub use crate::trial::TrialStatus;
 use crate::trial::{Clock, SystemClock};
 pub use backup::{backup, Backup};
-pub use idempotency::{Answer, Idem, IdemKey, Written};
+pub use idempotency::{Answer, IdemKey, Written};
 pub use observations::{Import, ObserveResult};
 pub use rows::{FitRow, ObservationRow, RecommendationRow, StudyRow, StudyStats, TrialRow};
 pub use sizes::{Sizes, StudyRows};
@@ -85,6 +85,8 @@ pub struct Store {
     reads: SqlitePool,
     /// Stamps every stored time and decides which leases have passed.
     clock: Arc<dyn Clock>,
+    /// The database file (for backups).
+    path: Arc<Path>,
 }
 
 const READERS: u32 = 4;
@@ -120,6 +122,7 @@ impl Store {
             writer: Writer::start(conn)?,
             reads,
             clock: Arc::new(SystemClock),
+            path: path.into(),
         })
     }
 
@@ -186,6 +189,19 @@ impl Store {
                 Ok(())
             })
             .await
+    }
+
+    /// The database file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// `besd backup` of this database to `out`, while serving: the one backup implementation.
+    pub async fn backup(&self, out: &Path) -> StoreResult<Backup> {
+        let (db, out) = (self.path.clone(), out.to_owned());
+        spawn_blocking(move || backup(&db, &out))
+            .await
+            .map_err(|e| StoreError::Unavailable(format!("the backup stopped: {e}")))?
     }
 
     /// Writes a consistent copy of the whole database to `path` (a backup), while serving.

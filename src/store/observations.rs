@@ -5,7 +5,7 @@ use crate::error_code::ErrorCode;
 use rusqlite::{params, Connection, OptionalExtension};
 use serde::{Deserialize, Serialize};
 
-use super::idempotency::{self, Idem, Written};
+use super::idempotency::{self, IdemKey, Written};
 use super::rows::{theta_json, ObservationRow};
 use super::trials::by_id;
 use super::{Store, StoreError, StoreResult};
@@ -98,11 +98,11 @@ fn observe_trial(
     study_id: i64,
     trial_id: i64,
     results: Vec<ResultIn>,
-    idem: Option<Idem<ObserveResult>>,
+    idem: Option<IdemKey>,
     now: i64,
 ) -> StoreResult<Written<ObserveResult>> {
-    if let Some(answer) = idempotency::replayed(conn, idem.as_ref(), now)? {
-        return Ok(Written::Replay(answer));
+    if let Some(replay) = idempotency::replayed(conn, idem.as_ref(), now)? {
+        return Ok(replay);
     }
     let trial = by_id(conn, trial_id, now)?;
     if trial.study_id != study_id {
@@ -150,11 +150,11 @@ fn import(
     conn: &Connection,
     study_id: i64,
     obs: Import,
-    idem: Option<Idem<ObserveResult>>,
+    idem: Option<IdemKey>,
     now: i64,
 ) -> StoreResult<Written<ObserveResult>> {
-    if let Some(answer) = idempotency::replayed(conn, idem.as_ref(), now)? {
-        return Ok(Written::Replay(answer));
+    if let Some(replay) = idempotency::replayed(conn, idem.as_ref(), now)? {
+        return Ok(replay);
     }
     // `insert` refuses a deleted study itself.
     let measurement = Measurement {
@@ -177,7 +177,7 @@ impl Store {
         study_id: i64,
         trial_id: i64,
         results: Vec<ResultIn>,
-        idem: Option<Idem<ObserveResult>>,
+        idem: Option<IdemKey>,
     ) -> StoreResult<Written<ObserveResult>> {
         let now = self.now();
         self.writer
@@ -189,7 +189,7 @@ impl Store {
         &self,
         study_id: i64,
         obs: Import,
-        idem: Option<Idem<ObserveResult>>,
+        idem: Option<IdemKey>,
     ) -> StoreResult<Written<ObserveResult>> {
         let now = self.now();
         self.writer

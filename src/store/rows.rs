@@ -156,7 +156,7 @@ pub struct FitRow {
 }
 
 /// Counts a study's summary is made of.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct StudyStats {
     pub trials: Vec<(TrialStatus, i64)>,
     /// (τ, completed trials with that budget).

@@ -7,13 +7,15 @@ use sqlx::query::Query;
 use sqlx::sqlite::{Sqlite, SqliteArguments};
 use sqlx::SqliteConnection;
 
-use super::idempotency::{self, Idem, Written};
+use serde::{Deserialize, Serialize};
+
+use super::idempotency::{self, IdemKey, Written};
 use super::rows::{Column, Columns, StudyRow, StudyStats};
 use super::{Store, StoreError, StoreResult};
 use crate::trial::TrialStatus;
 
 /// The study, and whether this request created it (201) or found it identical (200).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct StudyCreated {
     pub study: StudyRow,
     pub created: bool,
@@ -39,11 +41,11 @@ fn create(
     conn: &Connection,
     name: String,
     spec: String,
-    idem: Option<Idem<StudyCreated>>,
+    idem: Option<IdemKey>,
     now: i64,
 ) -> StoreResult<Written<StudyCreated>> {
-    if let Some(answer) = idempotency::replayed(conn, idem.as_ref(), now)? {
-        return Ok(Written::Replay(answer));
+    if let Some(replay) = idempotency::replayed(conn, idem.as_ref(), now)? {
+        return Ok(replay);
     }
     let created = match by_name(conn, &name)? {
         Some(study) if study.spec == spec => StudyCreated {
@@ -84,7 +86,7 @@ impl Store {
         &self,
         name: String,
         spec: String,
-        idem: Option<Idem<StudyCreated>>,
+        idem: Option<IdemKey>,
     ) -> StoreResult<Written<StudyCreated>> {
         let now = self.now();
         self.writer

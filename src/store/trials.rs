@@ -4,7 +4,7 @@
 use crate::error_code::ErrorCode;
 use rusqlite::{params, Connection, OptionalExtension};
 
-use super::idempotency::{self, Idem, Written};
+use super::idempotency::{self, IdemKey, Written};
 use super::rows::{theta_json, TrialRow};
 use super::{Store, StoreError, StoreResult};
 use crate::trial::lease::{self, Lease, LeaseChange, LeaseWrite};
@@ -76,11 +76,11 @@ fn hand_out(
     worker: Option<String>,
     lease_seconds: i64,
     items: Vec<Handout>,
-    idem: Option<Idem<Vec<TrialRow>>>,
+    idem: Option<IdemKey>,
     now: i64,
 ) -> StoreResult<Written<Vec<TrialRow>>> {
-    if let Some(answer) = idempotency::replayed(conn, idem.as_ref(), now)? {
-        return Ok(Written::Replay(answer));
+    if let Some(replay) = idempotency::replayed(conn, idem.as_ref(), now)? {
+        return Ok(replay);
     }
     ensure_study(conn, study_id)?;
     let expires = now + lease_seconds * 1000;
@@ -137,11 +137,11 @@ fn enqueue(
     theta: Vec<f64>,
     tau: u64,
     lease_seconds: i64,
-    idem: Option<Idem<TrialRow>>,
+    idem: Option<IdemKey>,
     now: i64,
 ) -> StoreResult<Written<TrialRow>> {
-    if let Some(answer) = idempotency::replayed(conn, idem.as_ref(), now)? {
-        return Ok(Written::Replay(answer));
+    if let Some(replay) = idempotency::replayed(conn, idem.as_ref(), now)? {
+        return Ok(replay);
     }
     ensure_study(conn, study_id)?;
     conn.prepare_cached(
@@ -204,7 +204,7 @@ impl Store {
         worker: Option<String>,
         lease_seconds: i64,
         items: Vec<Handout>,
-        idem: Option<Idem<Vec<TrialRow>>>,
+        idem: Option<IdemKey>,
     ) -> StoreResult<Written<Vec<TrialRow>>> {
         let now = self.now();
         self.writer
@@ -219,7 +219,7 @@ impl Store {
         theta: Vec<f64>,
         tau: u64,
         lease_seconds: i64,
-        idem: Option<Idem<TrialRow>>,
+        idem: Option<IdemKey>,
     ) -> StoreResult<Written<TrialRow>> {
         let now = self.now();
         self.writer
@@ -243,6 +243,18 @@ impl Store {
             Some(row) => TrialRow::from_row(&row, self.now()),
             None => Err(no_trial(id)),
         }
+    }
+
+    /// The name of the study a trial belongs to, if the trial exists.
+    pub async fn study_of_trial(&self, id: i64) -> StoreResult<Option<String>> {
+        let name = sqlx::query_scalar(
+            "SELECT studies.name FROM trials JOIN studies ON studies.id = trials.study_id
+             WHERE trials.id = ?",
+        )
+        .bind(id)
+        .fetch_optional(&self.reads)
+        .await?;
+        Ok(name)
     }
 
     /// Every trial of the study in issue order (what the engine is told).

@@ -1,7 +1,7 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use besd::server::{self, App};
+use besd::server::{self, App, Options};
 use besd::service::Service;
 use besd::store::Store;
 use besd::trial::ManualClock;
@@ -46,16 +46,29 @@ pub async fn spawn_with_clock(clock: Arc<ManualClock>) -> TestApp {
     serve(dir, Service::with_clock(store, clock), None).await
 }
 
+/// A server set up with `options` (tokens, backup directory); the helper's client sends no
+/// token.
+pub async fn spawn_with_options(options: Options) -> TestApp {
+    let dir = Arc::new(TempDir::new().unwrap());
+    let store = Store::open(&db_path(&dir)).await.expect("database opens");
+    let app = App::with_options(Arc::new(Service::new(store)), options);
+    serve_app(dir, app, None).await
+}
+
 async fn spawn(dir: Arc<TempDir>, store: Store, token: Option<String>) -> TestApp {
     serve(dir, Service::new(store), token).await
 }
 
 async fn serve(dir: Arc<TempDir>, service: Service, token: Option<String>) -> TestApp {
+    let app = App::with_service(Arc::new(service), token.as_deref());
+    serve_app(dir, app, token).await
+}
+
+async fn serve_app(dir: Arc<TempDir>, app: App, token: Option<String>) -> TestApp {
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let base = format!("http://{}", listener.local_addr().unwrap());
     // The service's own handle, so that the test's store reads the service's clock.
-    let store = service.store().clone();
-    let app = App::with_service(Arc::new(service), token.as_deref());
+    let store = app.service().store().clone();
     let (stop, stopped) = oneshot::channel::<()>();
     let task = tokio::spawn(server::run(listener, app, async {
         let _ = stopped.await;

@@ -64,7 +64,7 @@ fn see_other(next: &str) -> Response {
     security(()))]
 pub async fn form(State(app): State<App>, Query(query): Query<NextQuery>) -> Response {
     let next = query.next.as_deref().unwrap_or("/");
-    match app.token {
+    match app.tokens {
         None => see_other(next),
         Some(_) => login_page(next, StatusCode::OK, None),
     }
@@ -99,19 +99,20 @@ pub async fn sign_in(
         )
     })?;
     let next = form.next.as_deref().unwrap_or("/");
-    let Some(expected) = app.token else {
+    let Some(tokens) = &app.tokens else {
         return Ok(see_other(next));
     };
-    if !credentials::token_matches(&form.token, &expected) {
+    // Any token signs in; the cookie it gets only ever reads (see auth.rs).
+    let Some(token) = tokens.identify(&form.token) else {
         return Ok(login_page(
             next,
             StatusCode::UNAUTHORIZED,
             Some("That is not this server's token."),
         ));
-    }
+    };
     let cookie = format!(
         "{COOKIE}={}; Path=/; HttpOnly; SameSite=Strict",
-        credentials::session_value(&expected)
+        credentials::session_value(token.digest())
     );
     let mut response = see_other(next);
     response.headers_mut().insert(

@@ -10,13 +10,14 @@ use axum::extract::State;
 use axum::http::header;
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
-use axum::Router;
+use axum::{Extension, Router};
 use maud::Markup;
 use serde::Deserialize;
 use utoipa::IntoParams;
 
 use super::error::{AppError, ErrorBody};
 use super::extract::{Path, Query};
+use super::tokens::Access;
 use super::App;
 use crate::service::Study;
 use data::{Plane, Snapshot};
@@ -91,9 +92,16 @@ async fn favicon() -> Response {
         (status = 503, description = "storage unavailable", body = ErrorBody),
     ),
     security((), ("bearer" = [])))]
-pub async fn index(State(app): State<App>) -> Result<Response, AppError> {
+pub async fn index(
+    State(app): State<App>,
+    Extension(caller): Extension<Access>,
+) -> Result<Response, AppError> {
     let mut rows = Vec::new();
-    for summary in app.service.studies().await? {
+    let studies = app.service.studies().await?;
+    for summary in studies
+        .into_iter()
+        .filter(|s| caller.may_see(&s.study.name))
+    {
         rows.push(IndexRow {
             view: super::studies::StudyView::new(&summary),
             last: app.service.last_recommendation(&summary.study).await?,
