@@ -664,6 +664,72 @@ paths:
       - {}
       - bearer:
         - write
+  /studies/import:
+    post:
+      tags:
+      - studies
+      operationId: import_study
+      parameters:
+      - name: name
+        in: query
+        description: 'The name to import under (default: the document''s `name`).'
+        required: false
+        schema:
+          type: string
+      requestBody:
+        description: a document from GET /studies/{name}/export
+        content:
+          application/json:
+            schema:
+              type: object
+        required: true
+      responses:
+        '201':
+          description: 'recreated: it answers as the exported study did'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/StudyView'
+        '400':
+          description: malformed JSON
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '403':
+          description: the token lacks the role or the study prefix
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '409':
+          description: 'a study of that name exists: nothing was written'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: 'another format or version (`unsupported_export`), or a damaged document (`invalid_export`), or an invalid name: nothing was written'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '503':
+          description: storage unavailable
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+      security:
+      - {}
+      - bearer:
+        - admin
   /studies/{name}:
     get:
       tags:
@@ -812,6 +878,53 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
         '500':
           description: the model computation failed
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '503':
+          description: storage unavailable
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+      security:
+      - {}
+      - bearer:
+        - read
+  /studies/{name}/export:
+    get:
+      tags:
+      - studies
+      operationId: export_study
+      parameters:
+      - name: name
+        in: path
+        description: study name
+        required: true
+        schema:
+          type: string
+      responses:
+        '200':
+          description: 'the study as one document (`format` "besd-study", `version` 1): its stored spec, trials with states and leases, observations, fits and recommendation history, each as stored'
+          content:
+            application/json:
+              schema:
+                type: object
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '403':
+          description: the token lacks the role or the study prefix
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: no such study
           content:
             application/json:
               schema:

@@ -35,6 +35,7 @@ error_codes! {
     InvalidCount => "invalid_count",
     InvalidDimension => "invalid_dimension",
     InvalidDiscretization => "invalid_discretization",
+    InvalidExport => "invalid_export",
     InvalidForm => "invalid_form",
     InvalidIdempotencyKey => "invalid_idempotency_key",
     InvalidLease => "invalid_lease",
@@ -65,6 +66,7 @@ error_codes! {
     TrialTaken => "trial_taken",
     Unauthorized => "unauthorized",
     UnreadableBody => "unreadable_body",
+    UnsupportedExport => "unsupported_export",
     UnsupportedMediaType => "unsupported_media_type",
 }
 

@@ -48,6 +48,8 @@ pub enum Scope {
     Query(&'static str),
     /// This top-level field of the JSON body.
     Body(&'static str),
+    /// This query parameter when the request has it, else this field of the body.
+    QueryOrBody(&'static str),
 }
 
 /// The access rule of one route.
@@ -110,6 +112,8 @@ pub const RULES: &[Rule] = &[
     rule("POST", "/trials/{id}/heartbeat", Write, PathTrial),
     rule("POST", "/trials/{id}/abandon", Write, PathTrial),
     rule("POST", "/trials/{id}/fail", Write, PathTrial),
+    rule("GET", "/studies/{name}/export", Read, PathName),
+    rule("POST", "/studies/import", Admin, Scope::QueryOrBody("name")),
     rule("POST", "/admin/backup", Admin, Server),
 ];
 

@@ -127,7 +127,10 @@ async fn study_named(
             }
         }
         Scope::Query(param) => access::query_param(request.uri(), param),
-        Scope::Body(field) => {
+        Scope::QueryOrBody(name) if access::query_param(request.uri(), name).is_some() => {
+            access::query_param(request.uri(), name)
+        }
+        Scope::Body(field) | Scope::QueryOrBody(field) => {
             let (parts, body) = request.into_parts();
             let bytes = match axum::body::to_bytes(body, MAX_BODY).await {
                 Ok(bytes) => bytes,

@@ -7,6 +7,7 @@ mod credentials;
 mod dashboard;
 mod domain;
 mod error;
+mod export;
 mod extract;
 mod health;
 mod idempotency;
@@ -125,6 +126,7 @@ pub fn router(app: App) -> Router {
         .merge(health::router())
         .merge(openapi::router())
         .merge(admin::router())
+        .merge(export::router())
         .fallback(error::no_route)
         .method_not_allowed_fallback(error::wrong_method)
         .layer(axum::middleware::from_fn_with_state(

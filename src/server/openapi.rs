@@ -13,7 +13,7 @@ use utoipa::{Modify, OpenApi};
 use super::dashboard::{self, login};
 use super::error::ErrorBody;
 use super::App;
-use super::{access, admin};
+use super::{access, admin, export};
 use super::{error, health, metrics, model, observations, observe, studies, suggest, trials};
 
 pub fn router() -> Router<App> {
@@ -87,6 +87,7 @@ impl Modify for BearerScheme {
     modifiers(&BearerScheme),
     paths(
         studies::create, studies::list, studies::show, studies::delete,
+        export::export, export::import,
         suggest::suggest, observe::observe,
         trials::enqueue, trials::heartbeat, trials::abandon, trials::fail, trials::list,
         observations::list,

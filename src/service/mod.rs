@@ -13,6 +13,7 @@
 mod cost_ledger;
 mod engines;
 mod error;
+mod export;
 mod model;
 pub mod model_pool;
 mod observe;
@@ -29,6 +30,7 @@ use std::time::Duration;
 
 pub use cost_ledger::{BudgetCost, CostLedger};
 pub use error::{ServiceError, ServiceResult};
+pub use export::read_export;
 pub use model::{RecommendationReport, StudyHistory};
 pub use observe::Observe;
 pub use studies::StudySummary;

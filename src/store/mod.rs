@@ -8,6 +8,7 @@
 //! why).
 
 mod backup;
+mod export;
 mod fits;
 mod idempotency;
 mod observations;
@@ -35,6 +36,10 @@ pub use crate::trial::ResultIn;
 pub use crate::trial::TrialStatus;
 use crate::trial::{Clock, SystemClock};
 pub use backup::{backup, Backup};
+pub use export::{
+    FitExport, ObservationExport, RecommendationExport, StudyExport, TrialExport,
+    FORMAT as EXPORT_FORMAT, VERSION as EXPORT_VERSION,
+};
 pub use idempotency::{Answer, IdemKey, Written};
 pub use observations::{Import, ObserveResult};
 pub use rows::{FitRow, ObservationRow, RecommendationRow, StudyRow, StudyStats, TrialRow};

@@ -7,6 +7,7 @@ mod auth;
 mod concurrency;
 mod dashboard;
 mod errors;
+mod export;
 mod idempotency;
 mod leases;
 mod observe;
