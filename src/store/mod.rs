@@ -208,18 +208,6 @@ impl Store {
             .await
             .map_err(|e| StoreError::Unavailable(format!("the backup stopped: {e}")))?
     }
-
-    /// Writes a consistent copy of the whole database to `path` (a backup), while serving.
-    pub async fn snapshot(&self, path: &Path) -> StoreResult<()> {
-        let path = path.to_str().ok_or_else(|| {
-            StoreError::Unavailable(format!("{} is not valid UTF-8", path.display()))
-        })?;
-        sqlx::query("VACUUM INTO ?")
-            .bind(path)
-            .execute(&self.reads)
-            .await?;
-        Ok(())
-    }
 }
 
 #[cfg(test)]

@@ -42,7 +42,7 @@ async fn a_restart_keeps_the_history_and_answers_the_same() {
 
     // A copy of the database as it is now, taken while the first server runs.
     let copy = Arc::new(TempDir::new().unwrap());
-    app.store.snapshot(&db_path(&copy)).await.unwrap();
+    app.store.backup(&db_path(&copy)).await.unwrap();
     let (_, recommended) = app.get("/recommendation?study=r").await;
     let next = app
         .suggest(json!({"study": "r", "worker": "v"}))
