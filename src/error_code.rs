@@ -25,14 +25,17 @@ macro_rules! error_codes {
 }
 
 error_codes! {
+    BackupExists => "backup_exists",
     ConflictingResult => "conflicting_result",
     DuplicateTau => "duplicate_tau",
+    Forbidden => "forbidden",
     IdempotencyInFlight => "idempotency_in_flight",
     IdempotencyKeyReused => "idempotency_key_reused",
     Internal => "internal",
     InvalidCount => "invalid_count",
     InvalidDimension => "invalid_dimension",
     InvalidDiscretization => "invalid_discretization",
+    InvalidExport => "invalid_export",
     InvalidForm => "invalid_form",
     InvalidIdempotencyKey => "invalid_idempotency_key",
     InvalidLease => "invalid_lease",
@@ -63,6 +66,7 @@ error_codes! {
     TrialTaken => "trial_taken",
     Unauthorized => "unauthorized",
     UnreadableBody => "unreadable_body",
+    UnsupportedExport => "unsupported_export",
     UnsupportedMediaType => "unsupported_media_type",
 }
 

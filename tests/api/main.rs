@@ -2,10 +2,12 @@
 
 mod helpers;
 
+mod access;
 mod auth;
 mod concurrency;
 mod dashboard;
 mod errors;
+mod export;
 mod idempotency;
 mod leases;
 mod observe;
