@@ -122,8 +122,80 @@ where
     best.map(|b| Minimum { evaluations, ..b })
 }
 
+/// The frame a maximisation is refined in: values relative to `reference`, in units of
+/// `scale`. L-BFGS-B stops when a step gains less than factr·ε·max(|f|, 1), so on the raw
+/// objective a criterion of size 10⁻⁶ (a gain per cost in the thousands) stops after one step
+/// and one offset by 10⁵ (a mean) stops early too; in this frame the test means the same
+/// fraction of the screen's spread at every scale and offset.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Frame {
+    pub reference: f64,
+    pub scale: f64,
+}
+
+impl Frame {
+    /// From screened values: the best of them as reference, their spread (max − min) as
+    /// scale; |best| when they are all equal, 1 when that is 0 too. Non-finite values are
+    /// ignored; `None` when there is no finite one.
+    pub fn of_screen(values: impl IntoIterator<Item = f64>) -> Option<Frame> {
+        let (lo, hi) = values.into_iter().filter(|v| v.is_finite()).fold(
+            None,
+            |acc: Option<(f64, f64)>, v| match acc {
+                None => Some((v, v)),
+                Some((lo, hi)) => Some((lo.min(v), hi.max(v))),
+            },
+        )?;
+        let spread = hi - lo;
+        let scale = if spread > 0.0 && spread.is_finite() {
+            spread
+        } else if hi != 0.0 {
+            hi.abs()
+        } else {
+            1.0
+        };
+        Some(Frame {
+            reference: hi,
+            scale,
+        })
+    }
+}
+
+/// Maximises `value_grad` over the box by L-BFGS-B from each start, refined in `frame`.
+/// Returns the best point evaluated and its value as `value_grad` gave it.
+pub fn maximize<F>(
+    mut value_grad: F,
+    starts: &[Vec<f64>],
+    lo: &[f64],
+    hi: &[f64],
+    settings: Settings,
+    frame: Frame,
+) -> Option<(Vec<f64>, f64)>
+where
+    F: FnMut(&[f64]) -> (f64, Vec<f64>),
+{
+    let mut best: Option<(Vec<f64>, f64)> = None;
+    minimize(
+        |x| {
+            let (v, g) = value_grad(x);
+            if v.is_finite() && best.as_ref().is_none_or(|(_, b)| v > *b) {
+                best = Some((x.to_vec(), v));
+            }
+            (
+                -(v - frame.reference) / frame.scale,
+                g.into_iter().map(|g| -g / frame.scale).collect(),
+            )
+        },
+        starts,
+        lo,
+        hi,
+        settings,
+    )?;
+    best
+}
+
 /// Maximises `value_grad` over the box: scores every candidate with the cheaper `value`, then
-/// refines the best `starts` of them by L-BFGS-B. Returns the best point and its value.
+/// refines the best `starts` of them by L-BFGS-B in the screen's [`Frame`]. Returns the best
+/// point and its value.
 pub fn maximize_screened<V, G>(
     value: V,
     value_grad: G,
@@ -146,24 +218,14 @@ where
     // Best first; ties keep candidate order, so the answer is deterministic.
     scored.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
     let (screen_best, i_best) = *scored.first()?;
+    let frame = Frame::of_screen(scored.iter().map(|s| s.0))?;
     let chosen: Vec<Vec<f64>> = scored
         .iter()
         .take(starts)
         .map(|&(_, i)| candidates[i].clone())
         .collect();
-    let mut neg = value_grad;
-    let refined = minimize(
-        |x| {
-            let (v, g) = neg(x);
-            (-v, g.into_iter().map(|g| -g).collect())
-        },
-        &chosen,
-        lo,
-        hi,
-        settings,
-    );
-    match refined {
-        Some(m) if -m.value > screen_best => Some((m.x, -m.value)),
+    match maximize(value_grad, &chosen, lo, hi, settings, frame) {
+        Some((x, v)) if v > screen_best => Some((x, v)),
         _ => Some((candidates[i_best].clone(), screen_best)),
     }
 }
@@ -296,5 +358,39 @@ mod tests {
         };
         let m = minimize(f, &[vec![0.0]], &[0.0], &[1.0], Settings::default()).unwrap();
         assert!((m.x[0] - 0.6).abs() < 1e-6, "{m:?}");
+    }
+
+    /// A mean far from 0 whose spread is tiny (a recommendation on y ≈ 10⁵): the screen on a
+    /// coarse grid misses the peak, and refinement must still reach it.
+    #[test]
+    fn screened_maximisation_refines_at_a_large_offset_and_small_spread() {
+        let peak = [0.2718, 0.8146];
+        for (offset, scale) in [(0.0, 1.0), (0.0, 1e-6), (1e5, 0.1), (-3e4, 1e-2)] {
+            let f = |x: &[f64]| {
+                let r2: f64 = x.iter().zip(peak).map(|(x, c)| (x - c).powi(2)).sum();
+                let e = scale * (-r2 / 0.2).exp();
+                let g = x.iter().zip(peak).map(|(x, c)| -e * 2.0 * (x - c) / 0.2);
+                (offset + e, g.collect::<Vec<f64>>())
+            };
+            let grid: Vec<Vec<f64>> = (0..16)
+                .map(|k| vec![(k % 4) as f64 / 3.0, (k / 4) as f64 / 3.0])
+                .collect();
+            let (x, _) = maximize_screened(
+                |x| f(x).0,
+                f,
+                &grid,
+                3,
+                &[0.0; 2],
+                &[1.0; 2],
+                Settings::default(),
+            )
+            .unwrap();
+            for (x, c) in x.iter().zip(peak) {
+                assert!(
+                    (x - c).abs() < 1e-4,
+                    "offset {offset} scale {scale}: {x} vs {c}"
+                );
+            }
+        }
     }
 }

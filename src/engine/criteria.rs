@@ -126,6 +126,14 @@ impl Engine {
         let sign = self.spec.goal.sign();
         let tau_max = self.spec.space.tau_max();
         let tm = tau_max as f64;
+        // The trials still to come and the earlier picks of this call: the fantasies.
+        let fantasies = model.post.n()..post.n();
+        let taken_at = |arm_of: &dyn Fn(f64) -> Option<usize>| -> Vec<(Vec<f64>, usize)> {
+            fantasies
+                .clone()
+                .filter_map(|i| arm_of(post.tau(i)).map(|a| (post.theta(i).to_vec(), a)))
+                .collect()
+        };
         match acquisition {
             Acquisition::GainPerCost => {
                 let prime = self.theta_prime(post, rng);
@@ -136,7 +144,8 @@ impl Engine {
                     budgets,
                 };
                 let cands = latin_hypercube(self.screen_count(post.n()), &lo, &hi, rng);
-                let best = maximise(&criterion, &cands, starts, &lo, &hi);
+                let taken = taken_at(&|tau| criterion.budgets.iter().position(|b| b.tau == tau));
+                let best = maximise(&criterion, &cands, starts, &lo, &hi, &taken);
                 let tau = criterion.budgets[best.arm].tau as u64;
                 (best.theta, tau, best.value)
             }
@@ -151,7 +160,8 @@ impl Engine {
                 };
                 let mut cands = latin_hypercube(self.settings.screen, &lo, &hi, rng);
                 cands.extend(observed);
-                let best = maximise(&criterion, &cands, starts, &lo, &hi);
+                let taken = taken_at(&|tau| (tau == tm).then_some(0));
+                let best = maximise(&criterion, &cands, starts, &lo, &hi, &taken);
                 (best.theta, tau_max, best.value)
             }
             Acquisition::Lcb => {
@@ -162,7 +172,8 @@ impl Engine {
                 };
                 let mut cands = latin_hypercube(self.settings.screen, &lo, &hi, rng);
                 cands.extend(observed_thetas(post));
-                let best = maximise(&criterion, &cands, starts, &lo, &hi);
+                let taken = taken_at(&|tau| (tau == tm).then_some(0));
+                let best = maximise(&criterion, &cands, starts, &lo, &hi, &taken);
                 // Reported in the user's frame: μ − κσ (minimise) or μ + κσ (maximise).
                 (best.theta, tau_max, sign * best.value)
             }
