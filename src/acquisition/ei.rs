@@ -13,6 +13,12 @@ pub fn normal_cdf(z: f64) -> f64 {
     0.5 * libm::erfc(-z / std::f64::consts::SQRT_2)
 }
 
+/// Whether a posterior standard deviation is too small to divide by: below 10⁻¹² of the prior's
+/// σ, so the test reads the same whatever the units of y.
+pub(crate) fn negligible_sd(post: &Posterior, sd: f64) -> bool {
+    sd < 1e-12 * post.kernel().signal_variance.sqrt()
+}
+
 /// The incumbent: the best signed posterior mean at the observed θs.
 pub fn incumbent(post: &Posterior, tau_max: f64, sign: f64, observed: &[Vec<f64>]) -> f64 {
     observed
@@ -32,7 +38,7 @@ pub fn ei_grad(
     let (mean, var, dmean, dvar) = post.mean_var_grad(theta, tau_max);
     let delta = sign * mean - best;
     let sd = var.sqrt();
-    if sd < 1e-12 {
+    if negligible_sd(post, sd) {
         let g = if delta > 0.0 {
             dmean.iter().map(|g| sign * g).collect()
         } else {
@@ -55,7 +61,7 @@ pub fn ei(post: &Posterior, theta: &[f64], tau_max: f64, sign: f64, best: f64) -
     let (mean, var) = post.mean_var(theta, tau_max);
     let delta = sign * mean - best;
     let sd = var.sqrt();
-    if sd < 1e-12 {
+    if negligible_sd(post, sd) {
         return delta.max(0.0);
     }
     let z = delta / sd;

@@ -35,10 +35,12 @@
 //! they keep their relative accuracy far out too.
 //!
 //! **Parallel lines.** Two lines whose slopes differ by at most
-//! `16 ε (max|a| + max|b|)` are treated as parallel (the one with the larger a is kept): the
-//! inputs cannot resolve such a difference, and the rule keeps every breakpoint finite. So
-//! h = 0 exactly when all slopes agree to that tolerance (all b equal, or all |b| tiny beside
-//! the scale of a), when there is one line, and when there is none.
+//! `16 ε (max a − min a + max|b|)` are treated as parallel (the one with the larger a is kept):
+//! the inputs cannot resolve such a difference, and the rule keeps every breakpoint finite. It
+//! uses the spread of a, not its size, because h(a + c, b) = h(a, b): a common offset of the
+//! heights (the offset of y, in BESD) must not decide which lines count. So h = 0 exactly when
+//! all slopes agree to that tolerance (all b equal, or all |b| tiny beside the spread of a),
+//! when there is one line, and when there is none.
 //!
 //! Non-finite input is a caller bug (checked in debug builds only).
 
@@ -175,7 +177,19 @@ impl Kg {
             "h(a, b) needs finite a and b"
         );
         let max_abs = |v: &[f64]| v.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
-        let tol = PARALLEL * (max_abs(a) + max_abs(b));
+        let spread = |v: &[f64]| {
+            let (lo, hi) = v
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
+                    (lo.min(*x), hi.max(*x))
+                });
+            if hi >= lo {
+                hi - lo
+            } else {
+                0.0
+            }
+        };
+        let tol = PARALLEL * (spread(a) + max_abs(b));
 
         self.sorted.clear();
         self.sorted.extend(
@@ -363,6 +377,7 @@ mod tests {
         assert_eq!(h(&[0.0, 1.0, -2.0], &[0.0, 0.0, 0.0]), 0.0);
         // Slopes that differ below the resolution of a and b.
         assert_eq!(h(&[1e3, 1e3 - 1.0], &[1.0, 1.0 + 1e-13]), 0.0);
+        assert_eq!(h(&[1.0, 0.0], &[1.0, 1.0 + 1e-15]), 0.0);
         assert_eq!(Kg::new().log_value(&[1.0], &[1.0]), f64::NEG_INFINITY);
         let mut da = [9.0; 3];
         let mut db = [9.0; 3];
@@ -388,6 +403,25 @@ mod tests {
             assert!(close(h(&a, &flipped)), "{name}: b → −b");
             assert!(close(h(&pa, &pb)), "{name}: permutation");
             assert!(close(h(&scaled_a, &scaled_b) * 1e3), "{name}: scale");
+        }
+    }
+
+    /// The parallel tolerance follows the spread of a, not its offset: lines 2⁻¹³ apart in
+    /// height and 10⁻⁵ in slope give the same h at heights near 0 and near 2³³ (whose ulp,
+    /// 2⁻¹⁹, still resolves the gap exactly), where a tolerance of 16ε·max|a| ≈ 3·10⁻⁵ called
+    /// them parallel and answered 0.
+    #[test]
+    fn the_parallel_tolerance_ignores_the_offset_of_a() {
+        let gap = 2f64.powi(-13);
+        let b = [1.0, 1.0 + 1e-5];
+        let base = h(&[gap, 0.0], &b);
+        assert!(base > 0.0);
+        for shift in [1.0, 2f64.powi(20), 2f64.powi(33)] {
+            let got = h(&[shift + gap, shift], &b);
+            assert!(
+                (got / base - 1.0).abs() < 1e-9,
+                "shift {shift}: {got} vs {base}"
+            );
         }
     }
 

@@ -2,6 +2,7 @@
 //! deviation of f); for a maximise goal its mirror μ + κσ. In the signed (maximise) frame both
 //! are sign·μ + κσ, to be maximised.
 
+use super::ei::negligible_sd;
 use crate::gp::posterior::Posterior;
 
 pub const KAPPA: f64 = 2.0;
@@ -15,7 +16,7 @@ pub fn lcb_grad(post: &Posterior, theta: &[f64], tau_max: f64, sign: f64) -> (f6
         .zip(&dvar)
         .map(|(dm, dv)| {
             sign * dm
-                + if sd > 1e-12 {
+                + if !negligible_sd(post, sd) {
                     KAPPA * dv / (2.0 * sd)
                 } else {
                     0.0
