@@ -27,6 +27,9 @@ pub(crate) enum Purpose {
     Gain,
     /// Θ′ of an acquisition picture.
     Acquisition,
+    /// The budget-stratified subsamples of the history: a fit's points, the thinned part of
+    /// the modelled subset beyond the cap.
+    Subsample,
     /// An RL agent's training episodes.
     Train,
     /// An RL agent's evaluation episodes.
@@ -42,6 +45,7 @@ impl Purpose {
             Purpose::Recommend => 0x4EC,
             Purpose::Gain => 0x6A1,
             Purpose::Acquisition => 0xAC9,
+            Purpose::Subsample => 0x5B5,
             Purpose::Train => 1,
             Purpose::Evaluate => 2,
         }

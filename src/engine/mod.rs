@@ -4,8 +4,9 @@
 //! passed to `suggest`).
 //!
 //! Where each concept lives:
-//! - [`history`]: the observations, the modelled subset (the first `cap`, only those at τ_max
-//!   for ei / lcb, whose GP is on θ alone) and the best observed.
+//! - [`history`]: the observations, the modelled subset (all of them up to `cap`, then the newest
+//!   plus a thinned older part; only those at τ_max for ei / lcb, whose GP is on θ alone) and
+//!   the best observed; [`subsample`] draws the budget-stratified samples it and the fits use.
 //! - [`model_cache`]: the refit schedule and the posterior in force. Below the first refit
 //!   threshold (n < 5) the hyperparameters sit at their prior centres; from then on each
 //!   threshold of n (5, 10, 15, 20, then every 10 %) gets one MAP fit on the observations up to
@@ -35,6 +36,7 @@ mod recommendation;
 mod schedules;
 mod search;
 mod strategies;
+mod subsample;
 
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -102,7 +104,8 @@ pub enum EngineError {
 /// How hard the engine searches; the defaults are chosen by measurement (BENCHMARKS.md).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Settings {
-    /// Observations modelled at most (the first ones); the rest are stored, not modelled.
+    /// Observations modelled at most; beyond it the model holds the newest plus a thinned
+    /// older part (see `history`), so every new result still enters it.
     pub cap: usize,
     /// L: the space-filling points of Θ′, kept as the best by posterior mean out of 2L.
     pub theta_prime: usize,
@@ -126,8 +129,8 @@ impl Default for Settings {
 /// The default L of Θ′ (see BENCHMARKS.md for the measurement behind it).
 pub const DEFAULT_THETA_PRIME: usize = 200;
 
-/// Observations the model holds at most (the first ones, in order); the rest are kept by the
-/// store but not modelled. A setting of the engine, see [`Settings`].
+/// Observations the model holds at most (beyond it, the newest plus a thinned older part that
+/// keeps the best observed). A setting of the engine, see [`Settings`].
 pub const DEFAULT_CAP: usize = 5000;
 
 /// One study's optimiser: its spec, its history and its model, answering every question the
@@ -348,5 +351,7 @@ impl Engine {
     }
 }
 
+#[cfg(test)]
+mod invariance_tests;
 #[cfg(test)]
 mod tests;

@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
-use super::{Engine, EngineError};
+use super::{subsample, Engine, EngineError};
 use crate::gp::hyper::{self, Priors};
 use crate::gp::kernel::{Hyper, Kernel};
 use crate::gp::posterior::Posterior;
@@ -63,6 +63,8 @@ pub struct ModelSnapshot {
 pub(crate) struct Model {
     /// The fit's n (0: prior centres, rebuilt at every n below the first threshold).
     pub(super) fit_n: usize,
+    /// The epoch of the modelled subset it holds (see `Engine::modelled_at`).
+    pub(super) epoch: usize,
     pub(super) hyper: Hyper,
     pub(super) post: Posterior,
     /// How many modelled observations the posterior holds.
@@ -73,9 +75,9 @@ pub(crate) struct Model {
 
 /// The floor on total noise, relative to σ² (grown tenfold when a factorisation needs it).
 const BASE_JITTER: f64 = 1e-8;
-/// Fits see at most this many observations (evenly spaced among those modelled): the
-/// marginal likelihood costs O(n³) per evaluation, and a few hundred points pin down d + 5
-/// hyperparameters well.
+/// Fits see at most this many observations (a seeded sample of those modelled, stratified by
+/// budget): the marginal likelihood costs O(n³) per evaluation, and a few hundred points pin
+/// down d + 5 hyperparameters well.
 const FIT_CAP: usize = 300;
 /// Random starts besides the prior centre; the two runs go in parallel on two cores.
 pub const FIT_RANDOM_STARTS: usize = 1;
@@ -96,31 +98,39 @@ pub(crate) fn last_threshold(n: usize) -> usize {
 }
 
 impl Engine {
-    /// Brings the model up to date with the observations: a fit at a new threshold of n, or
-    /// O(n²) appends between thresholds. The model handed out is shared, never copied.
+    /// Brings the model up to date with the observations: a fit at a new threshold of n, a
+    /// rebuild at a new epoch of the modelled subset, or O(n²) appends in between. The model
+    /// handed out is shared, never copied.
     pub(super) fn model_now(&mut self) -> Result<Arc<Model>, EngineError> {
-        let idx = self.modelled();
-        if idx.is_empty() {
+        let eligible = self.eligible();
+        let m = eligible.len();
+        if m == 0 {
             return Err(EngineError::NotReady);
         }
+        let modelled = self.modelled_at(&eligible, m);
+        let idx = &modelled.idx;
         let count = idx.len();
-        let t = last_threshold(count);
+        let t = last_threshold(m);
         let tau_max = self.spec.space.tau_max() as f64;
-        let vbar = self.vbar(&idx);
-        let reusable =
-            matches!(&self.model, Some(m) if t > 0 && m.fit_n == t && m.included <= count);
+        let vbar = self.vbar(idx);
+        let reusable = matches!(&self.model, Some(model) if t > 0
+            && model.fit_n == t
+            && model.epoch == modelled.epoch
+            && model.included <= count);
         if !reusable {
             let (hyper, prior_mean) = if t == 0 {
-                let data = self.fit_data(&idx);
+                let data = self.fit_data(idx);
                 (Priors::new(&data, &self.widths()).centre(), data.mean_y())
             } else {
-                let fit = self.fit_at(t, &idx[..t]);
+                let fit_idx = self.modelled_at(&eligible, t).idx;
+                let fit = self.fit_at(t, &fit_idx);
                 (fit.hyper(), fit.prior_mean)
             };
             let kernel = Kernel::new(&hyper, tau_max);
             let jitter = BASE_JITTER * hyper.signal_variance;
             self.model = Some(Arc::new(Model {
                 fit_n: t,
+                epoch: modelled.epoch,
                 post: Posterior::prior(kernel, prior_mean, jitter),
                 hyper,
                 included: 0,
@@ -148,17 +158,30 @@ impl Engine {
         Ok(Arc::clone(shared))
     }
 
-    /// The fit made at threshold t (restored, or made now and queued for persistence).
+    /// The fit made at threshold t on the modelled observations `idx` of then (restored, or
+    /// made now and queued for persistence). It runs in standardised units, ỹ = (y − ȳ)/s
+    /// and ṽ = v/s² with (ȳ, s) from `idx` (`FitData::scale`), on a seeded budget-stratified
+    /// subsample of at most FIT_CAP points, and is kept in the user's units (σ² and λ times
+    /// s², m = ȳ): so y → a·y + b gives the same length scales and S, σ² and λ times a², and
+    /// a stored fit means what it always meant.
     fn fit_at(&mut self, t: usize, idx: &[usize]) -> Fit {
         if let Some(f) = self.fits.get(&t) {
             return f.clone();
         }
-        let sub: Vec<usize> = if idx.len() > FIT_CAP {
-            (0..FIT_CAP).map(|k| idx[k * idx.len() / FIT_CAP]).collect()
-        } else {
-            idx.to_vec()
-        };
-        let data = self.fit_data(&sub);
+        let (mean, scale) = self.fit_data(idx).scale();
+        let mut rng = engine_stream(Purpose::Subsample, &[self.spec.seed, t as u64]);
+        let sub = subsample::stratified(
+            idx,
+            FIT_CAP,
+            self.spec.space.budgets().len(),
+            |i| self.budget_of(i),
+            &mut rng,
+        );
+        let mut data = self.fit_data(&sub);
+        for (y, v) in data.y.iter_mut().zip(data.v.iter_mut()) {
+            *y = (*y - mean) / scale;
+            *v /= scale * scale;
+        }
         let mut rng = engine_stream(Purpose::Fit, &[self.spec.seed, t as u64]);
         let widths = self.widths();
         let tau_max = self.spec.space.tau_max() as f64;
@@ -166,11 +189,11 @@ impl Engine {
         let h = hyper::fit(&data, &widths, tau_max, jitter, FIT_RANDOM_STARTS, &mut rng);
         let fit = Fit {
             n: t,
-            prior_mean: self.fit_data(idx).mean_y(),
-            signal_variance: h.signal_variance,
+            prior_mean: mean,
+            signal_variance: h.signal_variance * scale * scale,
             length_scales: h.length_scales,
             tau_cholesky: h.tau_cholesky,
-            noise_variance: h.noise_variance,
+            noise_variance: h.noise_variance * scale * scale,
         };
         self.fits.insert(t, fit.clone());
         self.new_fits.push(fit.clone());

@@ -367,16 +367,48 @@ fn hyperband_runs_its_schedule_over_the_tagged_trials() {
     assert_eq!(r.std, None);
 }
 
+/// Beyond the cap the model holds at most `cap` observations yet keeps taking in new ones
+/// (the newest plus a thinned older part): results that arrive later still move the
+/// recommendation, and the subset is the same for a restarted engine.
 #[test]
-fn the_model_holds_at_most_cap_observations() {
+fn beyond_the_cap_new_observations_still_move_the_model() {
     let settings = Settings { cap: 10, ..small() };
     let mut e = Engine::new(spec(Strategy::Besd, false)).with_settings(settings);
     feed(&mut e, 10, 3);
     let before = e.predict(&[(vec![0.4, 1.1], 100)]).unwrap();
+    let r0 = e.recommend().unwrap();
     feed(&mut e, 5, 4);
     assert_eq!(e.n(), 15);
-    assert_eq!(e.model().unwrap().n, 10);
-    assert_eq!(e.predict(&[(vec![0.4, 1.1], 100)]).unwrap(), before);
+    assert!(e.model().unwrap().n <= 10);
+    assert_ne!(e.predict(&[(vec![0.4, 1.1], 100)]).unwrap(), before);
+    // feed's y lie in about [−1, 1.6]: a far better result at a new θ, reported last, must
+    // become the recommendation (a model frozen at the first ten would never see it).
+    for _ in 0..3 {
+        e.observe(Observation {
+            theta: vec![0.9, 0.2],
+            tau: 100,
+            y: -5.0,
+            y_var: None,
+            tag: None,
+        })
+        .unwrap();
+    }
+    let r1 = e.recommend().unwrap();
+    assert!(e.model().unwrap().n <= 10);
+    assert!(
+        (r1.theta[0] - 0.9).abs() < 0.1 && (r1.theta[1] - 0.2).abs() < 0.2,
+        "{r1:?}"
+    );
+    assert!(r1.mean < r0.mean - 1.0, "{r1:?} vs {r0:?}");
+    let mut b = Engine::new(e.spec.clone()).with_settings(settings);
+    for o in &e.obs {
+        b.observe(o.clone()).unwrap();
+    }
+    for f in e.take_new_fits() {
+        b.restore_fit(f);
+    }
+    assert_eq!(b.recommend().unwrap(), r1);
+    assert_eq!(b.model().unwrap(), e.model().unwrap());
 }
 
 /// Degenerate histories (one θ over and over, constant y, y_var = 0, huge |y|) still give

@@ -3,11 +3,13 @@
 //! by multi-start L-BFGS-B with the analytic gradient.
 //!
 //! Priors (mean, standard deviation):
-//! - σ² ~ N(c, c/2), c = max(var(y) − λ̂, var(y)/10) (var(y) itself floored at 10⁻⁶(1 + ȳ²));
+//! - σ² ~ N(c, c/2), c = max(var(y) − λ̂, var(y)/10), var(y) = s² of [`FitData::scale`]
+//!   (the spread itself; 10⁻⁶(1 + ȳ²) only when the y's have no resolvable spread);
 //! - ρ_j ~ N(w_j, w_j/2), w_j the width of θ_j's interval;
 //! - l00 ~ N(1, 1), l10 ~ N(0, 1), l11 ~ N(1, 1): weak, centred on S ∝ I, i.e. a correlation
 //!   of about 0.7 between τ → 0 and τ_max;
-//! - λ ~ N(λ̂, 2λ̂), weak; λ̂ = the mean posted y_var (floored at var(y)/100), else var(y)/10.
+//! - λ ~ N(λ̂, 2λ̂), weak; λ̂ = the mean posted y_var, posted zeros included (floored at
+//!   var(y)/100), else var(y)/10.
 //!
 //! The MAP is of the hyperparameters themselves: the log-space coordinates only help the
 //! optimiser, so no Jacobian term enters. The box for the optimiser: σ² within 10^±3 of c, ρ_j
@@ -27,6 +29,9 @@ pub struct FitData {
     pub taus: Vec<f64>,
     pub y: Vec<f64>,
     pub v: Vec<f64>,
+    /// Whether each point's v was posted (a posted 0 is a noiseless claim, not silence);
+    /// empty means "posted where v > 0".
+    pub posted: Vec<bool>,
 }
 
 impl FitData {
@@ -40,6 +45,25 @@ impl FitData {
 
     pub fn mean_y(&self) -> f64 {
         self.y.iter().sum::<f64>() / self.y.len().max(1) as f64
+    }
+
+    /// (ȳ, s): the mean of y and its spread, the units a fit works in. s is the standard
+    /// deviation of y, so (y − ȳ)/s does not depend on y's offset or scale. Only a spread the
+    /// data cannot resolve (below 10⁻¹² |ȳ|, or under 10⁻¹⁰⁰, whose square underflows) falls
+    /// back to the fixed 10⁻³ √(1 + ȳ²).
+    pub fn scale(&self) -> (f64, f64) {
+        let m = self.mean_y();
+        let n = self.len().max(1) as f64;
+        let sd = (self.y.iter().map(|y| (y - m).powi(2)).sum::<f64>() / n).sqrt();
+        if sd > 1e-12 * m.abs() && sd > 1e-100 {
+            (m, sd)
+        } else {
+            (m, 1e-3 * (1.0 + m * m).sqrt())
+        }
+    }
+
+    fn is_posted(&self, i: usize) -> bool {
+        self.posted.get(i).copied().unwrap_or(self.v[i] > 0.0)
     }
 }
 
@@ -81,18 +105,17 @@ pub struct Priors {
 
 impl Priors {
     pub fn new(data: &FitData, widths: &[f64]) -> Priors {
-        let n = data.len().max(1) as f64;
-        let m = data.mean_y();
-        let var = data.y.iter().map(|y| (y - m).powi(2)).sum::<f64>() / n;
-        let floor = 1e-6 * (1.0 + m * m);
-        let var = var.max(floor);
-        let posted: Vec<f64> = data.v.iter().copied().filter(|v| *v > 0.0).collect();
+        let var = data.scale().1.powi(2);
+        let posted: Vec<f64> = (0..data.len())
+            .filter(|&i| data.is_posted(i))
+            .map(|i| data.v[i])
+            .collect();
         let lambda_hat = if posted.is_empty() {
             var / 10.0
         } else {
             (posted.iter().sum::<f64>() / posted.len() as f64).max(var / 100.0)
         };
-        let c = (var - lambda_hat).max(var / 10.0).max(floor);
+        let c = (var - lambda_hat).max(var / 10.0);
         let length_scales: Vec<Normal> = widths.iter().map(|&w| Normal::half(w)).collect();
         let mut lower = vec![(c * 1e-3).ln()];
         let mut upper = vec![(c * 1e3).ln()];
@@ -305,6 +328,7 @@ mod tests {
             v: (0..n)
                 .map(|i| if i % 3 == 0 { 0.01 } else { 0.0 })
                 .collect(),
+            posted: vec![],
         }
     }
 
@@ -350,6 +374,7 @@ mod tests {
                 .collect(),
             y: vec![],
             v: vec![0.0; n],
+            posted: vec![],
         };
         let k = Kernel::new(&truth, 10.0);
         let gram = DMatrix::from_fn(n, n, |i, j| {
