@@ -9,6 +9,11 @@
 //! The kernel factorises as k(x, (θ, τ)) = σ² M52(θ_x, θ) (Sφ_x)ᵀ φ(τ), linear in φ(τ) = (1, t):
 //! two solves per θ give the covariances at every budget. For one budget the gradient costs one
 //! more solve, by the adjoint e = K⁻¹ K(X, Θ′) g instead of d solves for ∂k/∂θ.
+//!
+//! K(Θ′ at τ_max, X) is σ² M52(θ′_i, θ_x) · (Sφ_x)·φ(τ_max): the M52 factor depends on θ_x
+//! alone, so it is stored once per distinct observed θ, not per observation. A checkpointed
+//! history (each θ at every budget) then keeps a third of it: at n = 5,000 about 25 MB
+//! instead of 75 MB beside the 100 MB factor (BENCHMARKS.md, memory).
 
 use crate::acquisition::kg::Kg;
 use crate::gp::kernel::{dm52_dr2, m52};
@@ -24,8 +29,8 @@ pub struct Budget {
 }
 
 /// BESD's acquisition over one posterior and one fixed Θ′: GiS at every budget of a θ, and its
-/// gradient at one. What depends on Θ′ alone (μ there, K(Θ′, X)) is computed once here, since a
-/// suggestion scores hundreds of θs against the same Θ′.
+/// gradient at one. What depends on Θ′ alone (μ there, the M52 part of K(Θ′, X)) is computed
+/// once here, since a suggestion scores hundreds of θs against the same Θ′.
 #[derive(Debug, Clone)]
 pub struct Besd<'a> {
     post: &'a Posterior,
@@ -35,10 +40,17 @@ pub struct Besd<'a> {
     prime: Vec<f64>,
     /// sign · μ at Θ′.
     a: Vec<f64>,
-    /// K(Θ′ at τ_max, X), row-major L × n.
+    /// σ² M52(θ′_i, θ_u) for the distinct observed θs u, row-major L × U: with `pm`, the
+    /// whole of K(Θ′ at τ_max, X).
     kp: Vec<f64>,
+    /// For every observation, the index u of its θ among the distinct ones.
+    group: Vec<usize>,
+    /// U, the number of distinct observed θs.
+    uniq: usize,
     /// Sφ(τ_x) of every observation.
     sphi: Vec<[f64; 2]>,
+    /// (Sφ_x)·φ(τ_max) of every observation.
+    pm: Vec<f64>,
     /// Sφ(τ_max).
     w: [f64; 2],
     own: bool,
@@ -65,12 +77,24 @@ impl<'a> Besd<'a> {
         let k = post.kernel();
         let tau_max = k.tau_max;
         let n = post.n();
-        let mut kp = Vec::with_capacity(prime.len() * n);
+        let mut first = std::collections::HashMap::new();
+        let mut distinct: Vec<usize> = Vec::new();
+        let group: Vec<usize> = (0..n)
+            .map(|x| {
+                let key: Vec<u64> = post.theta(x).iter().map(|v| v.to_bits()).collect();
+                *first.entry(key).or_insert_with(|| {
+                    distinct.push(x);
+                    distinct.len() - 1
+                })
+            })
+            .collect();
+        let mut kp = Vec::with_capacity(prime.len() * distinct.len());
         for t in prime {
-            for x in 0..n {
-                kp.push(k.k(t, tau_max, post.theta(x), post.tau(x)));
+            for &x in &distinct {
+                kp.push(k.signal_variance * m52(k.r2(t, post.theta(x))));
             }
         }
+        let sphi: Vec<[f64; 2]> = (0..n).map(|x| post.s_phi(x)).collect();
         Besd {
             post,
             sign,
@@ -78,7 +102,10 @@ impl<'a> Besd<'a> {
             a: prime.iter().map(|t| sign * post.mean(t, tau_max)).collect(),
             prime: prime.concat(),
             kp,
-            sphi: (0..n).map(|x| post.s_phi(x)).collect(),
+            group,
+            uniq: distinct.len(),
+            pm: sphi.iter().map(|s| s[0] + s[1]).collect(),
+            sphi,
             w: k.s_phi(k.phi(tau_max)),
             own,
             budgets,
@@ -110,13 +137,26 @@ impl<'a> Besd<'a> {
         }
     }
 
+    /// u summed over the observations of each distinct θ, weighted by pm: K(Θ′, X) u is then
+    /// the stored rows times this.
+    fn collapse(&self, u: &[f64]) -> Vec<f64> {
+        let mut c = vec![0.0; self.uniq];
+        for ((g, p), v) in self.group.iter().zip(&self.pm).zip(u) {
+            c[*g] += p * v;
+        }
+        c
+    }
+
     /// K(Θ′, X) u.
     fn kp_times(&self, u: &[f64]) -> Vec<f64> {
-        let n = self.post.n();
-        if n == 0 {
+        if self.uniq == 0 {
             return vec![0.0; self.lines()];
         }
-        self.kp.chunks_exact(n).map(|row| dot(row, u)).collect()
+        let c = self.collapse(u);
+        self.kp
+            .chunks_exact(self.uniq)
+            .map(|row| dot(row, &c))
+            .collect()
     }
 
     /// GiS at θ for every budget (no cost division).
@@ -142,10 +182,11 @@ impl<'a> Besd<'a> {
         let mut u = rhs.clone();
         self.post.solve_many(&mut u);
         let mut prod = vec![vec![0.0; self.lines()]; u.len()];
-        if n > 0 {
-            for (i, row) in self.kp.chunks_exact(n).enumerate() {
-                for (p, uc) in prod.iter_mut().zip(&u) {
-                    p[i] = dot(row, uc);
+        if self.uniq > 0 {
+            let collapsed: Vec<Vec<f64>> = u.iter().map(|uc| self.collapse(uc)).collect();
+            for (i, row) in self.kp.chunks_exact(self.uniq).enumerate() {
+                for (p, cc) in prod.iter_mut().zip(&collapsed) {
+                    p[i] = dot(row, cc);
                 }
             }
         }
@@ -205,7 +246,7 @@ impl<'a> Besd<'a> {
         let col = self.column(theta);
         // Per observation: (Sφ_x)·φ(τ) and (Sφ_x)·φ(τ_max).
         let pz: Vec<f64> = self.sphi.iter().map(|s| s[0] + s[1] * t).collect();
-        let pm: Vec<f64> = self.sphi.iter().map(|s| s[0] + s[1]).collect();
+        let pm = &self.pm;
         let kz: Vec<f64> = (0..n).map(|x| s2 * col.m[x] * pz[x]).collect();
         let kown: Vec<f64> = (0..n).map(|x| s2 * col.m[x] * pm[x]).collect();
         let mut u = kz.clone();
@@ -233,15 +274,17 @@ impl<'a> Besd<'a> {
         let mut db = vec![0.0; lines];
         let h = kg.value_and_grad(&a, &b, &mut da, &mut db);
         // Adjoint of the Θ′ covariances: e = K⁻¹ K(X, Θ′) g, g_i = ∂h/∂b_i / s.
-        let mut e = vec![0.0; n];
+        let u_count = self.uniq;
+        let mut eu = vec![0.0; u_count];
         for (i, dbi) in db[..self.lines()].iter().enumerate() {
             let g = dbi / s;
             if g != 0.0 {
-                for (ex, kx) in e.iter_mut().zip(&self.kp[i * n..(i + 1) * n]) {
+                for (ex, kx) in eu.iter_mut().zip(&self.kp[i * u_count..(i + 1) * u_count]) {
                     *ex += g * kx;
                 }
             }
         }
+        let mut e: Vec<f64> = (0..n).map(|x| self.pm[x] * eu[self.group[x]]).collect();
         self.post.solve_in_place(&mut e);
         let sum_db_b: f64 = db.iter().zip(&b).map(|(g, b)| g * b).sum();
         let (g_own, da_own) = if self.own {
