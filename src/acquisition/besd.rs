@@ -11,11 +11,13 @@
 //! more solve, by the adjoint e = K⁻¹ K(X, Θ′) g instead of d solves for ∂k/∂θ.
 //!
 //! K(Θ′ at τ_max, X) is σ² M52(θ′_i, θ_x) · (Sφ_x)·φ(τ_max): the M52 factor depends on θ_x
-//! alone, so it is stored once per distinct observed θ, not per observation. A checkpointed
-//! history (each θ at every budget) then keeps a third of it: at n = 5,000 about 25 MB
-//! instead of 75 MB beside the 100 MB factor (BENCHMARKS.md, memory).
+//! alone, so it is stored once per distinct observed θ, not per observation, and its
+//! symmetric part once (`prime_block`). A checkpointed history (each θ at every budget) then
+//! keeps about 14 MB of it at n = 5,000 instead of 75 MB beside the 100 MB factor
+//! (BENCHMARKS.md, memory).
 
 use crate::acquisition::kg::Kg;
+use crate::acquisition::prime_block::PrimeBlock;
 use crate::gp::kernel::{dm52_dr2, m52};
 use crate::gp::posterior::{dot, Posterior};
 
@@ -40,9 +42,9 @@ pub struct Besd<'a> {
     prime: Vec<f64>,
     /// sign · μ at Θ′.
     a: Vec<f64>,
-    /// σ² M52(θ′_i, θ_u) for the distinct observed θs u, row-major L × U: with `pm`, the
-    /// whole of K(Θ′ at τ_max, X).
-    kp: Vec<f64>,
+    /// σ² M52(θ′_i, θ_u) for the distinct observed θs u (L × U): with `pm`, the whole of
+    /// K(Θ′ at τ_max, X).
+    kp: PrimeBlock,
     /// For every observation, the index u of its θ among the distinct ones.
     group: Vec<usize>,
     /// U, the number of distinct observed θs.
@@ -88,12 +90,8 @@ impl<'a> Besd<'a> {
                 })
             })
             .collect();
-        let mut kp = Vec::with_capacity(prime.len() * distinct.len());
-        for t in prime {
-            for &x in &distinct {
-                kp.push(k.signal_variance * m52(k.r2(t, post.theta(x))));
-            }
-        }
+        let columns: Vec<&[f64]> = distinct.iter().map(|&x| post.theta(x)).collect();
+        let kp = PrimeBlock::new(prime, &columns, |a, b| k.signal_variance * m52(k.r2(a, b)));
         let sphi: Vec<[f64; 2]> = (0..n).map(|x| post.s_phi(x)).collect();
         Besd {
             post,
@@ -152,11 +150,9 @@ impl<'a> Besd<'a> {
         if self.uniq == 0 {
             return vec![0.0; self.lines()];
         }
-        let c = self.collapse(u);
         self.kp
-            .chunks_exact(self.uniq)
-            .map(|row| dot(row, &c))
-            .collect()
+            .times_many(std::slice::from_ref(&self.collapse(u)))
+            .remove(0)
     }
 
     /// GiS at θ for every budget (no cost division).
@@ -184,11 +180,7 @@ impl<'a> Besd<'a> {
         let mut prod = vec![vec![0.0; self.lines()]; u.len()];
         if self.uniq > 0 {
             let collapsed: Vec<Vec<f64>> = u.iter().map(|uc| self.collapse(uc)).collect();
-            for (i, row) in self.kp.chunks_exact(self.uniq).enumerate() {
-                for (p, cc) in prod.iter_mut().zip(&collapsed) {
-                    p[i] = dot(row, cc);
-                }
-            }
+            prod = self.kp.times_many(&collapsed);
         }
         let mut a = self.a.clone();
         if self.own {
@@ -274,16 +266,8 @@ impl<'a> Besd<'a> {
         let mut db = vec![0.0; lines];
         let h = kg.value_and_grad(&a, &b, &mut da, &mut db);
         // Adjoint of the Θ′ covariances: e = K⁻¹ K(X, Θ′) g, g_i = ∂h/∂b_i / s.
-        let u_count = self.uniq;
-        let mut eu = vec![0.0; u_count];
-        for (i, dbi) in db[..self.lines()].iter().enumerate() {
-            let g = dbi / s;
-            if g != 0.0 {
-                for (ex, kx) in eu.iter_mut().zip(&self.kp[i * u_count..(i + 1) * u_count]) {
-                    *ex += g * kx;
-                }
-            }
-        }
+        let g: Vec<f64> = db[..self.lines()].iter().map(|dbi| dbi / s).collect();
+        let eu = self.kp.transpose_times(&g);
         let mut e: Vec<f64> = (0..n).map(|x| self.pm[x] * eu[self.group[x]]).collect();
         self.post.solve_in_place(&mut e);
         let sum_db_b: f64 = db.iter().zip(&b).map(|(g, b)| g * b).sum();
@@ -405,10 +389,18 @@ mod tests {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
         let mut prime: Vec<Vec<f64>> = (0..20).map(|_| vec![rng.random(), rng.random()]).collect();
         prime.push(p.thetas[3].clone());
+        // Θ′ as the engine builds it: the observed θs first (the symmetric part of the block).
+        let mut leading = p.thetas.clone();
+        leading.extend(prime[..6].iter().cloned());
         let mut kg = Kg::new();
-        for own in [true, false] {
+        for (own, prime) in [
+            (true, &prime),
+            (false, &prime),
+            (true, &leading),
+            (false, &leading),
+        ] {
             for sign in [1.0, -1.0] {
-                let besd = Besd::new(&p.post, sign, &prime, own, budgets());
+                let besd = Besd::new(&p.post, sign, prime, own, budgets());
                 // θ on a point of Θ′ (r = 0 there) only without the own line: with it, the two
                 // lines coincide and h has a genuine kink.
                 let mut thetas = vec![vec![0.31, 0.72], vec![0.8, 0.15]];

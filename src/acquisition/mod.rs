@@ -5,5 +5,6 @@ pub mod ei;
 pub mod hyperband;
 pub mod kg;
 pub mod lcb;
+pub(crate) mod prime_block;
 pub mod random;
 pub mod recommend;
