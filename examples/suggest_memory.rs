@@ -8,7 +8,8 @@
 //! ```
 //!
 //! It prints the peak resident set (VmHWM) after the model is built and after the suggestion,
-//! and the factor's own size, so the suggestion's share can be read off directly.
+//! and the factor's own size, so the suggestion's share can be read off directly, and the
+//! suggestion's wall time.
 
 use besd::engine::{Engine, Observation, Settings};
 use besd::space::{Goal, Param, Space, Strategy, StudySpec};
@@ -52,7 +53,9 @@ fn main() {
     let factor_mb = (N * (N + 1) / 2 * 8) as f64 / 1e6;
     engine.model().expect("a model");
     let built = peak_mb();
+    let start = std::time::Instant::now();
     let s = engine.suggest(1, &[]).expect("a suggestion");
+    let took = start.elapsed().as_secs_f64();
     let after = peak_mb();
     println!("factor {factor_mb:.1} MB");
     println!("peak after the model is built {built:.1} MB");
@@ -60,7 +63,7 @@ fn main() {
         "peak after one suggestion {after:.1} MB (+{:.1} MB)",
         after - built
     );
-    println!("suggested {:?} at {}", s[0].theta, s[0].tau);
+    println!("suggested {:?} at {} in {took:.2} s", s[0].theta, s[0].tau);
 }
 
 /// The process's peak resident set so far, in MB (Linux's VmHWM).
