@@ -241,15 +241,19 @@ impl<'a> Besd<'a> {
         let pm = &self.pm;
         let kz: Vec<f64> = (0..n).map(|x| s2 * col.m[x] * pz[x]).collect();
         let kown: Vec<f64> = (0..n).map(|x| s2 * col.m[x] * pm[x]).collect();
-        let mut u = kz.clone();
-        self.post.solve_in_place(&mut u);
+        // Both solves share one pass over the factor.
+        let mut solved = if self.own {
+            vec![kz.clone(), kown.clone()]
+        } else {
+            vec![kz.clone()]
+        };
+        self.post.solve_many(&mut solved);
         let uown = if self.own {
-            let mut v = kown.clone();
-            self.post.solve_in_place(&mut v);
-            v
+            solved.pop().expect("two")
         } else {
             Vec::new()
         };
+        let u = solved.pop().expect("one");
         let c = self.kp_times(&u);
         let var = (s2 * k.tau_part(phi, phi) - dot(&kz, &u)).max(0.0);
         let s = (var + bud.noise).sqrt();

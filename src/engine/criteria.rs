@@ -17,8 +17,11 @@ use crate::gp::posterior::Posterior;
 use crate::optimize::Settings as OptSettings;
 use crate::seed::{engine_stream, Purpose};
 
-/// BESD screens its setting up to this n, then fewer θs (see `screen_count`).
+/// BESD screens its setting up to this n, then fewer θs (see `screen_count`), and refines
+/// with fewer iterations (see `refine_iterations`).
 const SCREEN_FULL_UP_TO: usize = 500;
+/// L-BFGS-B iterations of one BESD refinement up to that n.
+const REFINE_ITERATIONS: usize = 30;
 
 /// GiS(θ, τ) / cost(τ) over a fixed Θ′, one arm per budget.
 struct GainPerCost<'a> {
@@ -26,6 +29,8 @@ struct GainPerCost<'a> {
     budgets: Vec<Budget>,
     /// Lines of the knowledge gradient: Θ′ and the candidate's own θ.
     lines: usize,
+    /// See `refine_iterations`.
+    iterations: usize,
 }
 
 impl Criterion for GainPerCost<'_> {
@@ -57,7 +62,7 @@ impl Criterion for GainPerCost<'_> {
     /// Each evaluation costs O(n²) and the screened starts are already good.
     fn refine_settings(&self) -> OptSettings {
         OptSettings {
-            max_iterations: 30,
+            max_iterations: self.iterations,
             ..OptSettings::default()
         }
     }
@@ -141,6 +146,7 @@ impl Engine {
                 let criterion = GainPerCost {
                     besd: Besd::new(post, sign, &prime, true, budgets.clone()),
                     lines: prime.len() + 1,
+                    iterations: refine_iterations(post.n()),
                     budgets,
                 };
                 let cands = latin_hypercube(self.screen_count(post.n()), &lo, &hi, rng);
@@ -254,6 +260,17 @@ impl Engine {
         } else {
             (s * SCREEN_FULL_UP_TO / n).max(s.min(64))
         }
+    }
+}
+
+/// BESD's refinement iterations: 30 up to n = 500, then shrinking as 1/n (at least 8). Each
+/// iteration costs a few passes over the O(n²) factor; since refinement moves at every scale
+/// it uses them, and at n = 5,000 thirty of them would take most of a suggestion's seconds.
+fn refine_iterations(n: usize) -> usize {
+    if n <= SCREEN_FULL_UP_TO {
+        REFINE_ITERATIONS
+    } else {
+        (REFINE_ITERATIONS * SCREEN_FULL_UP_TO / n).max(8)
     }
 }
 
