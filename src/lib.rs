@@ -6,6 +6,7 @@
 //! `besd` binary.
 
 pub mod acquisition;
+pub mod bench;
 pub mod cli;
 pub mod design;
 pub mod engine;

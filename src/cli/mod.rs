@@ -7,6 +7,7 @@ use clap::{Parser, Subcommand};
 mod backup;
 mod bench_exec;
 mod bench_load;
+mod bench_optimizer;
 mod experiment;
 mod healthcheck;
 mod openapi;
@@ -65,6 +66,8 @@ pub(crate) enum Command {
     BenchLoad(bench_load::BenchLoadArgs),
     /// Measure one server under many `besd run` workers over loopback: lost trials, p99.
     BenchExec(bench_exec::BenchExecArgs),
+    /// The engine in process on multi-fidelity test problems: regret against cost, every strategy.
+    BenchOptimizer(bench_optimizer::Args),
 }
 
 pub fn main() -> ExitCode {
@@ -80,6 +83,7 @@ pub fn main() -> ExitCode {
         Command::Experiment(args) => experiment::run(args),
         Command::BenchLoad(args) => bench_load::run(args),
         Command::BenchExec(args) => bench_exec::run(args),
+        Command::BenchOptimizer(args) => bench_optimizer::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
