@@ -109,7 +109,38 @@ pub fn table(result: &ProblemResult) -> String {
         }
         let _ = writeln!(s, " {:>8.1}%", 100.0 * chunk[0].initial_cost_share);
     }
+    if let Some(line) = besd_against_the_rest(&rows) {
+        let _ = writeln!(s, "  {line}");
+    }
     s
+}
+
+/// Issue 13's target in one line: at each fraction, whether BESD's mean regret is no worse
+/// than every other arm's, and if not, the best arm there.
+fn besd_against_the_rest(rows: &[SummaryRow]) -> Option<String> {
+    let mut parts = Vec::new();
+    for &fraction in &FRACTIONS {
+        let at: Vec<&SummaryRow> = rows.iter().filter(|r| r.fraction == fraction).collect();
+        let besd = at.iter().find(|r| r.arm == "besd")?;
+        let best_other = at
+            .iter()
+            .filter(|r| r.arm != "besd")
+            .min_by(|a, b| a.regret_mean.total_cmp(&b.regret_mean))?;
+        parts.push(if besd.regret_mean <= best_other.regret_mean {
+            format!("{:.0} % yes", 100.0 * fraction)
+        } else {
+            format!(
+                "{:.0} % no ({} {:.4})",
+                100.0 * fraction,
+                best_other.arm,
+                best_other.regret_mean
+            )
+        });
+    }
+    Some(format!(
+        "besd no worse than every other arm: {}",
+        parts.join(", ")
+    ))
 }
 
 pub fn regret_csv(results: &[ProblemResult]) -> String {
