@@ -446,3 +446,22 @@ fn degenerate_histories_give_finite_answers() {
         assert!(mean[0].is_finite() && var[0].is_finite() && var[0] >= 0.0);
     }
 }
+
+/// A fit as the code before standardisation stored it (JSON in the user's units) is used as
+/// it stands: the same hyperparameters in force and published, nothing refitted.
+#[test]
+fn a_fit_stored_by_the_previous_code_is_read_in_the_users_units() {
+    let mut e = Engine::new(spec(Strategy::Besd, false)).with_settings(small());
+    feed(&mut e, 12, 3);
+    let stored = r#"{"n":10,"prior_mean":1.25,"signal_variance":0.37,"length_scales":[0.41,1.3],
+        "tau_cholesky":[0.9,0.2,0.5],"noise_variance":0.0021}"#;
+    e.restore_fit(serde_json::from_str(stored).unwrap());
+    let m = e.model().unwrap();
+    assert!(e.take_new_fits().is_empty());
+    assert_eq!(
+        (m.prior_mean, m.signal_variance, m.noise_variance),
+        (1.25, 0.37, 0.0021)
+    );
+    assert_eq!(m.length_scales, vec![0.41, 1.3]);
+    assert_eq!(m.n, 12);
+}
