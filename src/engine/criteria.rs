@@ -17,8 +17,11 @@ use crate::gp::posterior::Posterior;
 use crate::optimize::Settings as OptSettings;
 use crate::seed::{engine_stream, Purpose};
 
-/// BESD screens its setting up to this n, then fewer θs (see `screen_count`).
+/// BESD screens its setting up to this n, then fewer θs (see `screen_count`), and refines
+/// with fewer iterations (see `refine_iterations`).
 const SCREEN_FULL_UP_TO: usize = 500;
+/// L-BFGS-B iterations of one BESD refinement up to that n.
+const REFINE_ITERATIONS: usize = 30;
 
 /// GiS(θ, τ) / cost(τ) over a fixed Θ′, one arm per budget.
 struct GainPerCost<'a> {
@@ -26,6 +29,8 @@ struct GainPerCost<'a> {
     budgets: Vec<Budget>,
     /// Lines of the knowledge gradient: Θ′ and the candidate's own θ.
     lines: usize,
+    /// See `refine_iterations`.
+    iterations: usize,
 }
 
 impl Criterion for GainPerCost<'_> {
@@ -57,7 +62,7 @@ impl Criterion for GainPerCost<'_> {
     /// Each evaluation costs O(n²) and the screened starts are already good.
     fn refine_settings(&self) -> OptSettings {
         OptSettings {
-            max_iterations: 30,
+            max_iterations: self.iterations,
             ..OptSettings::default()
         }
     }
@@ -126,6 +131,14 @@ impl Engine {
         let sign = self.spec.goal.sign();
         let tau_max = self.spec.space.tau_max();
         let tm = tau_max as f64;
+        // The trials still to come and the earlier picks of this call: the fantasies.
+        let fantasies = model.post.n()..post.n();
+        let taken_at = |arm_of: &dyn Fn(f64) -> Option<usize>| -> Vec<(Vec<f64>, usize)> {
+            fantasies
+                .clone()
+                .filter_map(|i| arm_of(post.tau(i)).map(|a| (post.theta(i).to_vec(), a)))
+                .collect()
+        };
         match acquisition {
             Acquisition::GainPerCost => {
                 let prime = self.theta_prime(post, rng);
@@ -133,10 +146,12 @@ impl Engine {
                 let criterion = GainPerCost {
                     besd: Besd::new(post, sign, &prime, true, budgets.clone()),
                     lines: prime.len() + 1,
+                    iterations: refine_iterations(post.n()),
                     budgets,
                 };
                 let cands = latin_hypercube(self.screen_count(post.n()), &lo, &hi, rng);
-                let best = maximise(&criterion, &cands, starts, &lo, &hi);
+                let taken = taken_at(&|tau| criterion.budgets.iter().position(|b| b.tau == tau));
+                let best = maximise(&criterion, &cands, starts, &lo, &hi, &taken);
                 let tau = criterion.budgets[best.arm].tau as u64;
                 (best.theta, tau, best.value)
             }
@@ -151,7 +166,8 @@ impl Engine {
                 };
                 let mut cands = latin_hypercube(self.settings.screen, &lo, &hi, rng);
                 cands.extend(observed);
-                let best = maximise(&criterion, &cands, starts, &lo, &hi);
+                let taken = taken_at(&|tau| (tau == tm).then_some(0));
+                let best = maximise(&criterion, &cands, starts, &lo, &hi, &taken);
                 (best.theta, tau_max, best.value)
             }
             Acquisition::Lcb => {
@@ -162,7 +178,8 @@ impl Engine {
                 };
                 let mut cands = latin_hypercube(self.settings.screen, &lo, &hi, rng);
                 cands.extend(observed_thetas(post));
-                let best = maximise(&criterion, &cands, starts, &lo, &hi);
+                let taken = taken_at(&|tau| (tau == tm).then_some(0));
+                let best = maximise(&criterion, &cands, starts, &lo, &hi, &taken);
                 // Reported in the user's frame: μ − κσ (minimise) or μ + κσ (maximise).
                 (best.theta, tau_max, sign * best.value)
             }
@@ -243,6 +260,17 @@ impl Engine {
         } else {
             (s * SCREEN_FULL_UP_TO / n).max(s.min(64))
         }
+    }
+}
+
+/// BESD's refinement iterations: 30 up to n = 500, then shrinking as 1/n (at least 8). Each
+/// iteration costs a few passes over the O(n²) factor; since refinement moves at every scale
+/// it uses them, and at n = 5,000 thirty of them would take most of a suggestion's seconds.
+fn refine_iterations(n: usize) -> usize {
+    if n <= SCREEN_FULL_UP_TO {
+        REFINE_ITERATIONS
+    } else {
+        (REFINE_ITERATIONS * SCREEN_FULL_UP_TO / n).max(8)
     }
 }
 
