@@ -1510,6 +1510,13 @@ components:
             type: number
             format: double
           description: One cost per budget, each between 1e-12 and 1e20; defaults to the budgets.
+        fidelity_kernel:
+          oneOf:
+          - type: 'null'
+          - $ref: '#/components/schemas/FidelityKernel'
+            description: |-
+              The model's budget feature (default `auto`): `linear` is the paper's kernel, `power`
+              learns g(τ) = (τ/τ_max)^β, `auto` picks between them at every refit (docs/model.md).
         goal:
           $ref: '#/components/schemas/Goal'
         initial_design:
@@ -1606,6 +1613,22 @@ components:
           description: Why the run failed (at most 2000 characters).
           maxLength: 2000
       additionalProperties: false
+    FidelityForm:
+      type: string
+      description: 'The form of a fitted model: what `auto` resolved to.'
+      enum:
+      - linear
+      - power
+    FidelityKernel:
+      type: string
+      description: |-
+        Which budget feature a study's model uses. `auto` fits both forms at every refit and keeps
+        the one whose MAP objective, penalised by ½ ln n per extra hyperparameter, is lower (ties
+        go to `linear`), so the choice is a deterministic function of the fit's data.
+      enum:
+      - linear
+      - power
+      - auto
     Goal:
       type: string
       description: Whether the score is a cost to minimise or a reward to maximise.
@@ -1627,12 +1650,17 @@ components:
       - prior_mean
       - signal_variance
       - length_scales
+      - fidelity_kernel
+      - tau_exponent
       - tau_covariance
       - tau_scale
       - noise_variance
       - jitter
       - n
       properties:
+        fidelity_kernel:
+          $ref: '#/components/schemas/FidelityForm'
+          description: 'The budget feature''s form: φ(τ) = (1, (τ/τ_scale)^β), β = 1 for `linear`.'
         jitter:
           type: number
           format: double
@@ -1666,6 +1694,10 @@ components:
               type: number
               format: double
           description: S (2×2), normalised so that φ(τ_max)ᵀ S φ(τ_max) = 1.
+        tau_exponent:
+          type: number
+          format: double
+          description: β, the exponent of the budget feature.
         tau_scale:
           type: number
           format: double
@@ -2005,6 +2037,9 @@ components:
           items:
             type: number
             format: double
+        fidelity_kernel:
+          $ref: '#/components/schemas/FidelityKernel'
+          description: The model's budget feature; absent means `linear` (studies stored before the field).
         goal:
           $ref: '#/components/schemas/Goal'
         initial_design:

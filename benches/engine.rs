@@ -10,6 +10,7 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use besd::engine::{Engine, Observation, Settings, Trial, FIT_RANDOM_STARTS};
+use besd::gp::fidelity::FidelityKernel;
 use besd::gp::hyper::{fit, FitData};
 use besd::space::{Goal, Param, Space, Strategy, StudySpec};
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
@@ -114,6 +115,7 @@ fn benches(c: &mut Criterion) {
                 1000.0,
                 1e-8,
                 FIT_RANDOM_STARTS,
+                FidelityKernel::Linear,
                 &mut r,
             ))
         })

@@ -23,6 +23,7 @@ fn kernel() -> Kernel {
         length_scales: vec![0.4, 0.6, 0.8, 1.0],
         tau_cholesky: [0.9, -0.4, 0.6],
         noise_variance: 0.01,
+        tau_exponent: 1.0,
     };
     Kernel::new(&h, 1000.0)
 }

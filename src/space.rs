@@ -5,6 +5,8 @@
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
+use crate::gp::fidelity::FidelityKernel;
+
 /// Why a specification, a design point or a budget was refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SpecError {
@@ -233,6 +235,8 @@ pub struct StudySpec {
     pub seed: u64,
     /// One run to τ_max reports every smaller budget it passes (simulated workers).
     pub checkpoints: bool,
+    /// The model's budget feature; [`StudySpec::new`] gives the paper's `linear`.
+    pub fidelity_kernel: FidelityKernel,
 }
 
 impl StudySpec {
@@ -256,7 +260,15 @@ impl StudySpec {
             initial_design,
             seed,
             checkpoints,
+            fidelity_kernel: FidelityKernel::Linear,
         })
+    }
+
+    pub fn with_fidelity_kernel(self, fidelity_kernel: FidelityKernel) -> Self {
+        StudySpec {
+            fidelity_kernel,
+            ..self
+        }
     }
 }
 

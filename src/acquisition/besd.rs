@@ -30,7 +30,6 @@ pub struct Budget {
 pub struct Besd<'a> {
     post: &'a Posterior,
     sign: f64,
-    tau_max: f64,
     /// Θ′ (fixed part), flattened.
     prime: Vec<f64>,
     /// sign · μ at Θ′.
@@ -74,7 +73,6 @@ impl<'a> Besd<'a> {
         Besd {
             post,
             sign,
-            tau_max,
             a: prime.iter().map(|t| sign * post.mean(t, tau_max)).collect(),
             prime: prime.concat(),
             kp,
@@ -172,7 +170,7 @@ impl<'a> Besd<'a> {
                 .budgets
                 .iter()
                 .map(|bud| {
-                    let t = bud.tau / self.tau_max;
+                    let t = k.feature(bud.tau);
                     let phi = [1.0, t];
                     let ws = self.w[0] + self.w[1] * t;
                     let var =
@@ -199,7 +197,7 @@ impl<'a> Besd<'a> {
         let n = self.post.n();
         let s2 = k.signal_variance;
         let bud = self.budgets[budget];
-        let t = bud.tau / self.tau_max;
+        let t = k.feature(bud.tau);
         let phi = [1.0, t];
         let ws = self.w[0] + self.w[1] * t;
         let col = self.column(theta);
@@ -293,12 +291,16 @@ mod tests {
 
     const TAU_MAX: f64 = 9.0;
 
-    fn hyper() -> Hyper {
+    /// β = 1: the linear kernel; the power kernel's β < 0 bends the budget effect.
+    const EXPONENTS: [f64; 2] = [1.0, -0.7];
+
+    fn hyper(tau_exponent: f64) -> Hyper {
         Hyper {
             signal_variance: 0.8,
             length_scales: vec![0.35, 0.5],
             tau_cholesky: [0.7, 0.4, 0.3],
             noise_variance: 0.02,
+            tau_exponent,
         }
     }
 
@@ -310,9 +312,9 @@ mod tests {
         post: Posterior,
     }
 
-    fn problem(n: usize, seed: u64) -> Problem {
+    fn problem(n: usize, seed: u64, tau_exponent: f64) -> Problem {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-        let kernel = Kernel::new(&hyper(), TAU_MAX);
+        let kernel = Kernel::new(&hyper(tau_exponent), TAU_MAX);
         let mut post = Posterior::prior(kernel, 0.3, 1e-10);
         let mut p = Problem {
             thetas: vec![],
@@ -358,7 +360,13 @@ mod tests {
 
     #[test]
     fn gradient_matches_finite_differences() {
-        let p = problem(15, 1);
+        for beta in EXPONENTS {
+            gradient_case(beta);
+        }
+    }
+
+    fn gradient_case(beta: f64) {
+        let p = problem(15, 1, beta);
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
         let mut prime: Vec<Vec<f64>> = (0..20).map(|_| vec![rng.random(), rng.random()]).collect();
         prime.push(p.thetas[3].clone());
@@ -389,7 +397,7 @@ mod tests {
                                 / (2.0 * e);
                             assert!(
                                 (g[j] - fd).abs() < 1e-6 * (1.0 + fd.abs()),
-                                "own {own} sign {sign} b {b} j {j} θ {theta:?}: {} vs {fd}",
+                                "β {beta} own {own} sign {sign} b {b} j {j} θ {theta:?}: {} vs {fd}",
                                 g[j]
                             );
                         }
@@ -404,7 +412,13 @@ mod tests {
     /// n + 1 system (linear in the new y) and y drawn from the predictive distribution.
     #[test]
     fn gis_matches_a_monte_carlo_look_ahead() {
-        let p = problem(8, 2);
+        for beta in EXPONENTS {
+            monte_carlo_case(beta);
+        }
+    }
+
+    fn monte_carlo_case(beta: f64) {
+        let p = problem(8, 2, beta);
         let k = p.post.kernel().clone();
         let prime = vec![
             vec![0.1, 0.2],

@@ -75,6 +75,7 @@ pub(crate) mod tests {
             length_scales: vec![0.3, 0.5],
             tau_cholesky: [1.0, 0.0, 1.0],
             noise_variance: 0.01,
+            tau_exponent: 1.0,
         };
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
         let mut p = Posterior::prior(Kernel::new(&h, 10.0), 0.0, 1e-10);

@@ -315,6 +315,8 @@ impl Engine {
             prior_mean: m.post.prior_mean(),
             signal_variance: m.hyper.signal_variance,
             length_scales: m.hyper.length_scales.clone(),
+            fidelity_kernel: m.form,
+            tau_exponent: m.hyper.tau_exponent,
             tau_covariance: normalised_s(m.hyper.tau_cholesky),
             tau_scale: tau_max,
             noise_variance: m.hyper.noise_variance,

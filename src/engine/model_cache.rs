@@ -8,6 +8,7 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 
 use super::{Engine, EngineError};
+use crate::gp::fidelity::{FidelityForm, LINEAR_EXPONENT};
 use crate::gp::hyper::{self, Priors};
 use crate::gp::kernel::{Hyper, Kernel};
 use crate::gp::posterior::Posterior;
@@ -24,6 +25,16 @@ pub struct Fit {
     /// L = [[l00, 0], [l10, l11]] before normalisation at τ_max.
     pub tau_cholesky: [f64; 3],
     pub noise_variance: f64,
+    /// The budget feature's form; fits stored before it existed are linear.
+    #[serde(default)]
+    pub fidelity_kernel: FidelityForm,
+    /// β of g(τ) = (τ/τ_max)^β (1 in the linear form).
+    #[serde(default = "linear_exponent")]
+    pub tau_exponent: f64,
+}
+
+fn linear_exponent() -> f64 {
+    LINEAR_EXPONENT
 }
 
 impl Fit {
@@ -34,6 +45,7 @@ impl Fit {
             length_scales: self.length_scales.clone(),
             tau_cholesky: self.tau_cholesky,
             noise_variance: self.noise_variance,
+            tau_exponent: self.tau_exponent,
         }
     }
 }
@@ -47,6 +59,10 @@ pub struct ModelSnapshot {
     pub signal_variance: f64,
     /// ρ_j in θ's units.
     pub length_scales: Vec<f64>,
+    /// The budget feature's form: φ(τ) = (1, (τ/τ_scale)^β), β = 1 for `linear`.
+    pub fidelity_kernel: FidelityForm,
+    /// β, the exponent of the budget feature.
+    pub tau_exponent: f64,
     /// S (2×2), normalised so that φ(τ_max)ᵀ S φ(τ_max) = 1.
     pub tau_covariance: [[f64; 2]; 2],
     /// τ_max.
@@ -64,6 +80,7 @@ pub(crate) struct Model {
     /// The fit's n (0: prior centres, rebuilt at every n below the first threshold).
     pub(super) fit_n: usize,
     pub(super) hyper: Hyper,
+    pub(super) form: FidelityForm,
     pub(super) post: Posterior,
     /// How many modelled observations the posterior holds.
     pub(super) included: usize,
@@ -110,12 +127,13 @@ impl Engine {
         let reusable =
             matches!(&self.model, Some(m) if t > 0 && m.fit_n == t && m.included <= count);
         if !reusable {
-            let (hyper, prior_mean) = if t == 0 {
+            let (hyper, form, prior_mean) = if t == 0 {
                 let data = self.fit_data(&idx);
-                (Priors::new(&data, &self.widths()).centre(), data.mean_y())
+                let centre = Priors::new(&data, &self.widths()).centre();
+                (centre, FidelityForm::Linear, data.mean_y())
             } else {
                 let fit = self.fit_at(t, &idx[..t]);
-                (fit.hyper(), fit.prior_mean)
+                (fit.hyper(), fit.fidelity_kernel, fit.prior_mean)
             };
             let kernel = Kernel::new(&hyper, tau_max);
             let jitter = BASE_JITTER * hyper.signal_variance;
@@ -123,6 +141,7 @@ impl Engine {
                 fit_n: t,
                 post: Posterior::prior(kernel, prior_mean, jitter),
                 hyper,
+                form,
                 included: 0,
                 vbar: vec![],
             }));
@@ -163,7 +182,16 @@ impl Engine {
         let widths = self.widths();
         let tau_max = self.spec.space.tau_max() as f64;
         let jitter = BASE_JITTER * Priors::new(&data, &widths).signal_variance.mean;
-        let h = hyper::fit(&data, &widths, tau_max, jitter, FIT_RANDOM_STARTS, &mut rng);
+        let fitted = hyper::fit(
+            &data,
+            &widths,
+            tau_max,
+            jitter,
+            FIT_RANDOM_STARTS,
+            self.spec.fidelity_kernel,
+            &mut rng,
+        );
+        let h = fitted.hyper;
         let fit = Fit {
             n: t,
             prior_mean: self.fit_data(idx).mean_y(),
@@ -171,6 +199,8 @@ impl Engine {
             length_scales: h.length_scales,
             tau_cholesky: h.tau_cholesky,
             noise_variance: h.noise_variance,
+            fidelity_kernel: fitted.form,
+            tau_exponent: h.tau_exponent,
         };
         self.fits.insert(t, fit.clone());
         self.new_fits.push(fit.clone());

@@ -1,4 +1,5 @@
 use super::*;
+use crate::gp::fidelity::{FidelityForm, FidelityKernel};
 use crate::seed::{chain, generator, GOLDEN};
 use crate::space::{Goal, Param, Space, Strategy};
 use rand::Rng;
@@ -158,12 +159,26 @@ fn feed(e: &mut Engine, n: usize, seed: u64) {
 /// written from docs/model.md alone, equals what the engine predicts.
 #[test]
 fn model_snapshot_recomputes_the_predictions() {
-    for n in [3, 12, 23] {
-        let mut e = filled(Strategy::Besd, n);
+    for (kernel, n) in [
+        (FidelityKernel::Linear, 3),
+        (FidelityKernel::Linear, 12),
+        (FidelityKernel::Linear, 23),
+        (FidelityKernel::Power, 12),
+        (FidelityKernel::Power, 23),
+    ] {
+        let spec = spec(Strategy::Besd, false).with_fidelity_kernel(kernel);
+        let mut e = Engine::new(spec).with_settings(small());
+        feed(&mut e, n, 3);
         let m = e.model().unwrap();
         assert_eq!(m.n, n);
+        if kernel == FidelityKernel::Power {
+            assert_eq!(m.fidelity_kernel, FidelityForm::Power);
+            assert_ne!(m.tau_exponent, 1.0);
+        } else {
+            assert_eq!(m.tau_exponent, 1.0);
+        }
         let s = m.tau_covariance;
-        let phi = |tau: u64| [1.0, tau as f64 / m.tau_scale];
+        let phi = |tau: u64| [1.0, (tau as f64 / m.tau_scale).powf(m.tau_exponent)];
         let q = |a: [f64; 2], b: [f64; 2]| {
             a[0] * (s[0][0] * b[0] + s[0][1] * b[1]) + a[1] * (s[1][0] * b[0] + s[1][1] * b[1])
         };
@@ -413,4 +428,66 @@ fn degenerate_histories_give_finite_answers() {
         let (mean, var) = e.predict(&[(vec![0.1, 0.2], 10)]).unwrap();
         assert!(mean[0].is_finite() && var[0].is_finite() && var[0] >= 0.0);
     }
+}
+
+/// README's walkthrough through the engine: trial 1 reported by hand, one import, then 14
+/// suggest → observe rounds of (x − 0.3)² + (y − 0.7)² + 30/τ. Returns the recommendation's
+/// true value at τ_max minus the optimum there (30/1000).
+fn readme_walkthrough_regret(fidelity_kernel: FidelityKernel) -> f64 {
+    let params = ["lr", "momentum"]
+        .map(|name| Param {
+            name: name.into(),
+            low: 0.0,
+            high: 1.0,
+        })
+        .to_vec();
+    let space = Space::new(params, vec![100, 300, 1000], None).unwrap();
+    let spec = StudySpec::new(space, Goal::Minimize, Strategy::Besd, 4, 0, false)
+        .unwrap()
+        .with_fidelity_kernel(fidelity_kernel);
+    let mut e = Engine::new(spec);
+    let f = |t: &[f64], tau: u64| (t[0] - 0.3).powi(2) + (t[1] - 0.7).powi(2) + 30.0 / tau as f64;
+    let mut trials: Vec<Trial> = vec![];
+    let run = |e: &mut Engine, trials: &mut Vec<Trial>, y: Option<(f64, f64)>| {
+        let s = e.suggest(1, trials).unwrap().remove(0);
+        trials.push(trial(&s, TrialState::Pending));
+        let (y, y_var) = y.unwrap_or((f(&s.theta, s.tau), 0.0));
+        e.observe(Observation {
+            theta: s.theta.clone(),
+            tau: s.tau,
+            y,
+            y_var: (y_var > 0.0).then_some(y_var),
+            tag: s.tag.clone(),
+        })
+        .unwrap();
+        trials.last_mut().unwrap().state = TrialState::Complete;
+    };
+    run(&mut e, &mut trials, Some((0.42, 0.01)));
+    e.observe(Observation {
+        theta: vec![0.1, 0.9],
+        tau: 1000,
+        y: 0.35,
+        y_var: None,
+        tag: None,
+    })
+    .unwrap();
+    for _ in 0..14 {
+        run(&mut e, &mut trials, None);
+    }
+    assert_eq!(e.n(), 16);
+    let r = e.recommend().unwrap();
+    f(&r.theta, 1000) - 0.03
+}
+
+#[test]
+fn readme_demo_recommends_near_the_optimum() {
+    let regret = readme_walkthrough_regret(FidelityKernel::Auto);
+    assert!(regret < 0.05, "regret {regret}");
+}
+
+/// What the demo target is about: the paper's kernel cannot express 30/τ and misses it.
+#[test]
+fn readme_demo_misses_with_the_linear_kernel() {
+    let regret = readme_walkthrough_regret(FidelityKernel::Linear);
+    assert!(regret > 0.05, "regret {regret}");
 }

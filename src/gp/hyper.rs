@@ -12,10 +12,12 @@
 //! The MAP is of the hyperparameters themselves: the log-space coordinates only help the
 //! optimiser, so no Jacobian term enters. The box for the optimiser: σ² within 10^±3 of c, ρ_j
 //! within 10^±2 of w_j, l00 and l11 in [10⁻³, 10²], |l10| ≤ 100, λ in [10⁻⁸, 10] · var(y).
+//! The power form's β has its prior and box in `gp/fidelity.rs`.
 
 use nalgebra::{DMatrix, DVector};
 use rand::Rng;
 
+use super::fidelity::{self, FidelityForm, FidelityKernel};
 use super::kernel::{k_and_grad_u, n_params, Hyper, Params};
 use crate::optimize::{minimize, Minimum, Settings};
 use rayon::prelude::*;
@@ -126,12 +128,25 @@ impl Priors {
             length_scales: self.length_scales.iter().map(|p| p.mean).collect(),
             tau_cholesky: [1.0, 0.0, 1.0],
             noise_variance: self.noise_variance.mean,
+            tau_exponent: fidelity::LINEAR_EXPONENT,
         }
     }
 
-    /// −log prior at u, and its gradient in u.
-    fn nlp(&self, h: &Hyper, grad: &mut [f64]) -> f64 {
+    /// The optimiser's box for u in `form` (β's, from `gp/fidelity.rs`, before λ's).
+    fn bounds(&self, form: FidelityForm) -> (Vec<f64>, Vec<f64>) {
+        let (mut lower, mut upper) = (self.lower.clone(), self.upper.clone());
+        if form == FidelityForm::Power {
+            let at = lower.len() - 1;
+            lower.insert(at, fidelity::EXPONENT_BOX.0);
+            upper.insert(at, fidelity::EXPONENT_BOX.1);
+        }
+        (lower, upper)
+    }
+
+    /// −log prior at u, and its gradient in u (β's term in the power form, λ's last).
+    fn nlp(&self, h: &Hyper, form: FidelityForm, grad: &mut [f64]) -> f64 {
         let d = h.length_scales.len();
+        let last = grad.len() - 1;
         let mut total = 0.0;
         let mut add = |i: usize, p: &Normal, x: f64, dxdu: f64| {
             let (v, g) = p.nlp(x);
@@ -153,11 +168,16 @@ impl Priors {
         add(d + 2, &self.tau_cholesky[1], l10, 1.0);
         add(d + 3, &self.tau_cholesky[2], l11, l11);
         add(
-            d + 4,
+            last,
             &self.noise_variance,
             h.noise_variance,
             h.noise_variance,
         );
+        if form == FidelityForm::Power {
+            let (v, g) = fidelity::exponent_nlp(h.tau_exponent);
+            total += v;
+            grad[d + 4] += g;
+        }
         total
     }
 }
@@ -166,6 +186,7 @@ impl Priors {
 /// in u. `jitter` floors the total noise λ + v_i, as in the posterior.
 pub fn neg_log_posterior(
     u: &[f64],
+    form: FidelityForm,
     data: &FitData,
     priors: &Priors,
     prior_mean: f64,
@@ -174,9 +195,9 @@ pub fn neg_log_posterior(
 ) -> (f64, Vec<f64>) {
     let n = data.len();
     let d = data.thetas.first().map_or(0, |t| t.len());
-    let h = Params::from_u(u);
-    let np = n_params(d);
-    let p = d + 4;
+    let h = Params::from_u(u, form);
+    let np = n_params(d, form);
+    let p = np - 1;
     // One pass over the pairs: kernel values, and their u-derivatives kept for the gradient.
     let mut dk = vec![0.0; n * (n + 1) / 2 * p];
     let mut k = DMatrix::zeros(n, n);
@@ -185,6 +206,7 @@ pub fn neg_log_posterior(
         for j in 0..=i {
             let v = k_and_grad_u(
                 &h,
+                form,
                 &data.thetas[i],
                 data.taus[i],
                 &data.thetas[j],
@@ -229,30 +251,70 @@ pub fn neg_log_posterior(
             at += p;
         }
         if !floored[i] {
-            grad[d + 4] -= 0.5 * (alpha[i] * alpha[i] - kinv[(i, i)]) * h.noise_variance;
+            grad[p] -= 0.5 * (alpha[i] * alpha[i] - kinv[(i, i)]) * h.noise_variance;
         }
     }
-    let prior = priors.nlp(&h, &mut grad);
+    let prior = priors.nlp(&h, form, &mut grad);
     (nlml + prior, grad)
 }
 
-/// The MAP hyperparameters from `starts` random starts besides the prior centre.
+/// A MAP fit: the hyperparameters, their form and the objective at them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fitted {
+    pub hyper: Hyper,
+    pub form: FidelityForm,
+    /// The negative log posterior at `hyper` (+∞ if no start converged).
+    pub objective: f64,
+}
+
+/// The MAP hyperparameters from `random_starts` random starts besides the prior centre, for
+/// each form the study's `choice` fits; `auto` keeps the form with the lower objective plus
+/// ½ ln n per extra hyperparameter (a BIC-like price, so that a richer form must earn its
+/// keep), the linear form on ties. Each form draws its starts from `rng` in turn, so the
+/// linear fit alone consumes the stream exactly as it always has.
 pub fn fit(
     data: &FitData,
     widths: &[f64],
     tau_max: f64,
     jitter: f64,
     random_starts: usize,
+    choice: FidelityKernel,
     rng: &mut impl Rng,
-) -> Hyper {
+) -> Fitted {
     let priors = Priors::new(data, widths);
-    let centre = Params::to_u(&priors.centre());
+    let penalty = 0.5 * (data.len().max(1) as f64).ln();
+    let mut best: Option<(f64, Fitted)> = None;
+    for &form in FidelityForm::candidates(choice) {
+        let f = fit_form(data, &priors, form, tau_max, jitter, random_starts, rng);
+        let score = f.objective + penalty * form.extra_params() as f64;
+        if best.as_ref().is_none_or(|(b, _)| score < *b) {
+            best = Some((score, f));
+        }
+    }
+    best.expect("every choice has a form").1
+}
+
+fn fit_form(
+    data: &FitData,
+    priors: &Priors,
+    form: FidelityForm,
+    tau_max: f64,
+    jitter: f64,
+    random_starts: usize,
+    rng: &mut impl Rng,
+) -> Fitted {
+    let (lower, upper) = priors.bounds(form);
+    let mut centre = priors.centre();
+    if form == FidelityForm::Power {
+        centre.tau_exponent = fidelity::EXPONENT_START;
+    }
+    let centre = Params::to_u(&centre, form);
     let mut starts = vec![centre.clone()];
     for _ in 0..random_starts {
         starts.push(
             centre
                 .iter()
-                .zip(priors.lower.iter().zip(&priors.upper))
+                .zip(lower.iter().zip(&upper))
                 .map(|(c, (l, h))| (c + rng.random_range(-1.5..1.5)).clamp(*l, *h))
                 .collect(),
         );
@@ -263,10 +325,10 @@ pub fn fit(
         .par_iter()
         .map(|s| {
             minimize(
-                |u| neg_log_posterior(u, data, &priors, m, tau_max, jitter),
+                |u| neg_log_posterior(u, form, data, priors, m, tau_max, jitter),
                 std::slice::from_ref(s),
-                &priors.lower,
-                &priors.upper,
+                &lower,
+                &upper,
                 Settings {
                     max_iterations: 60,
                     factr: 1e9,
@@ -282,7 +344,18 @@ pub fn fit(
             Some(b) if b.value <= r.value => Some(b),
             _ => Some(r),
         });
-    best.map_or_else(|| priors.centre(), |b| Params::from_u(&b.x))
+    match best {
+        Some(b) => Fitted {
+            hyper: Params::from_u(&b.x, form),
+            form,
+            objective: b.value,
+        },
+        None => Fitted {
+            hyper: priors.centre(),
+            form,
+            objective: f64::INFINITY,
+        },
+    }
 }
 
 #[cfg(test)]
@@ -312,22 +385,24 @@ mod tests {
     fn gradient_matches_finite_differences() {
         let data = random_data(30, 2, 1);
         let priors = Priors::new(&data, &[1.0, 1.0]);
-        let u = vec![-1.0, -0.8, -0.3, 0.2, -0.5, -0.1, -3.0];
-        let (_, g) = neg_log_posterior(&u, &data, &priors, 0.4, 10.0, 1e-9);
-        for i in 0..u.len() {
-            let e = 1e-5;
-            let mut up = u.clone();
-            up[i] += e;
-            let mut dn = u.clone();
-            dn[i] -= e;
-            let fd = (neg_log_posterior(&up, &data, &priors, 0.4, 10.0, 1e-9).0
-                - neg_log_posterior(&dn, &data, &priors, 0.4, 10.0, 1e-9).0)
-                / (2.0 * e);
-            assert!(
-                (g[i] - fd).abs() < 1e-5 * (1.0 + fd.abs()),
-                "u[{i}]: {} vs {fd}",
-                g[i]
-            );
+        let linear = vec![-1.0, -0.8, -0.3, 0.2, -0.5, -0.1, -3.0];
+        let power = vec![-1.0, -0.8, -0.3, 0.2, -0.5, -0.1, -0.7, -3.0];
+        for (u, form) in [(linear, FidelityForm::Linear), (power, FidelityForm::Power)] {
+            let nlp = |u: &[f64]| neg_log_posterior(u, form, &data, &priors, 0.4, 10.0, 1e-9);
+            let (_, g) = nlp(&u);
+            for i in 0..u.len() {
+                let e = 1e-5;
+                let mut up = u.clone();
+                up[i] += e;
+                let mut dn = u.clone();
+                dn[i] -= e;
+                let fd = (nlp(&up).0 - nlp(&dn).0) / (2.0 * e);
+                assert!(
+                    (g[i] - fd).abs() < 1e-5 * (1.0 + fd.abs()),
+                    "{form:?} u[{i}]: {} vs {fd}",
+                    g[i]
+                );
+            }
         }
     }
 
@@ -340,6 +415,7 @@ mod tests {
             length_scales: vec![0.15, 0.6],
             tau_cholesky: [0.3, 0.7, 0.2],
             noise_variance: 0.01,
+            tau_exponent: 1.0,
         };
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(11);
         let n = 150;
@@ -370,10 +446,57 @@ mod tests {
                 f[i] + 0.1 * e
             })
             .collect();
-        let h = fit(&data, &[1.0, 1.0], 10.0, 1e-9, 1, &mut rng);
+        let h = fit(
+            &data,
+            &[1.0, 1.0],
+            10.0,
+            1e-9,
+            1,
+            FidelityKernel::Linear,
+            &mut rng,
+        )
+        .hyper;
         for (got, want) in h.length_scales.iter().zip(&truth.length_scales) {
             assert!((got / want - 1.0).abs() < 0.4, "{:?}", h);
         }
         assert!((h.noise_variance / 0.01).ln().abs() < 1.0, "{h:?}");
+    }
+
+    /// `auto` keeps the linear form where the budget effect is linear in τ and the power form
+    /// where it is a learning curve c/τ, and then finds β < 0.
+    #[test]
+    fn auto_picks_the_form_the_budget_effect_has() {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
+        let n = 45;
+        let thetas: Vec<Vec<f64>> = (0..n).map(|_| vec![rng.random(), rng.random()]).collect();
+        let taus: Vec<f64> = (0..n).map(|i| [10.0, 30.0, 100.0][i % 3]).collect();
+        let noise: Vec<f64> = (0..n).map(|_| 0.01 * (rng.random::<f64>() - 0.5)).collect();
+        let data = |effect: &dyn Fn(f64) -> f64| FitData {
+            y: (0..n)
+                .map(|i| {
+                    (3.0 * thetas[i][0]).sin() + 0.5 * thetas[i][1] + effect(taus[i]) + noise[i]
+                })
+                .collect(),
+            thetas: thetas.clone(),
+            taus: taus.clone(),
+            v: vec![0.0; n],
+        };
+        let auto = |d: &FitData| {
+            let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
+            fit(
+                d,
+                &[1.0, 1.0],
+                100.0,
+                1e-9,
+                1,
+                FidelityKernel::Auto,
+                &mut rng,
+            )
+        };
+        let curve = auto(&data(&|tau| 10.0 / tau));
+        assert_eq!(curve.form, FidelityForm::Power, "{curve:?}");
+        assert!(curve.hyper.tau_exponent < 0.0, "{curve:?}");
+        let line = auto(&data(&|tau| tau / 100.0));
+        assert_eq!(line.form, FidelityForm::Linear, "{line:?}");
     }
 }

@@ -1,10 +1,13 @@
-//! k((θ,τ),(θ′,τ′)) = σ² · M52(r) · φ(τ)ᵀ S φ(τ′), r² = Σ_j ((θ_j − θ′_j)/ρ_j)², φ(τ) = (1, τ/τ_max),
+//! k((θ,τ),(θ′,τ′)) = σ² · M52(r) · φ(τ)ᵀ S φ(τ′), r² = Σ_j ((θ_j − θ′_j)/ρ_j)², φ(τ) = (1, g(τ)),
+//! g(τ) = (τ/τ_max)^β (β = 1: the paper's linear kernel; see [`super::fidelity`]),
 //! S = L Lᵀ normalised so that φ(τ_max)ᵀ S φ(τ_max) = 1.
 //!
 //! M52 is evaluated and differentiated as a function of r², so derivatives with respect to θ
 //! are finite (and 0) at r = 0.
 
 use serde::{Deserialize, Serialize};
+
+use super::fidelity::{self, FidelityForm, LINEAR_EXPONENT};
 
 /// The hyperparameters (σ², ρ, L, λ) in their natural units: the signal variance, the length
 /// scales of θ, the Cholesky factor of the budget covariance S and the noise variance. A MAP fit
@@ -18,6 +21,13 @@ pub struct Hyper {
     pub tau_cholesky: [f64; 3],
     /// λ, the learned noise variance.
     pub noise_variance: f64,
+    /// β of the budget feature g(τ) = (τ/τ_max)^β (1: the linear kernel).
+    #[serde(default = "linear_exponent")]
+    pub tau_exponent: f64,
+}
+
+fn linear_exponent() -> f64 {
+    LINEAR_EXPONENT
 }
 
 /// M52 as a function of r².
@@ -42,6 +52,8 @@ pub struct Kernel {
     /// S, normalised at τ_max.
     pub s: [[f64; 2]; 2],
     pub tau_max: f64,
+    /// β of g(τ).
+    pub tau_exponent: f64,
 }
 
 impl Kernel {
@@ -51,6 +63,7 @@ impl Kernel {
             inv_ls2: h.length_scales.iter().map(|l| 1.0 / (l * l)).collect(),
             s: normalised_s(h.tau_cholesky),
             tau_max,
+            tau_exponent: h.tau_exponent,
         }
     }
 
@@ -58,9 +71,14 @@ impl Kernel {
         self.inv_ls2.len()
     }
 
-    /// φ(τ) = (1, τ/τ_max).
+    /// g(τ), the budget feature.
+    pub fn feature(&self, tau: f64) -> f64 {
+        fidelity::feature(tau, self.tau_max, self.tau_exponent)
+    }
+
+    /// φ(τ) = (1, g(τ)).
     pub fn phi(&self, tau: f64) -> [f64; 2] {
-        [1.0, tau / self.tau_max]
+        [1.0, self.feature(tau)]
     }
 
     pub fn r2(&self, a: &[f64], b: &[f64]) -> f64 {
@@ -118,41 +136,51 @@ pub fn normalised_s(l: [f64; 3]) -> [[f64; 2]; 2] {
 }
 
 /// The number of hyperparameters in the optimised vector u (see [`Params`]).
-pub fn n_params(d: usize) -> usize {
-    d + 5
+pub fn n_params(d: usize, form: FidelityForm) -> usize {
+    d + 5 + form.extra_params()
 }
 
-/// The optimisation coordinates u = (log σ², log ρ_1..d, log l00, l10, log l11, log λ): the
-/// positive ones in log space, L's off-diagonal unconstrained.
+/// The optimisation coordinates u = (log σ², log ρ_1..d, log l00, l10, log l11, [β], log λ): the
+/// positive ones in log space, L's off-diagonal and β unconstrained; β only in the power form
+/// (the linear form pins it at 1). λ is always last.
 #[derive(Debug, Clone, Copy)]
 pub struct Params;
 
 impl Params {
-    pub fn to_u(h: &Hyper) -> Vec<f64> {
+    pub fn to_u(h: &Hyper, form: FidelityForm) -> Vec<f64> {
         let mut u = vec![h.signal_variance.ln()];
         u.extend(h.length_scales.iter().map(|l| l.ln()));
         u.push(h.tau_cholesky[0].ln());
         u.push(h.tau_cholesky[1]);
         u.push(h.tau_cholesky[2].ln());
+        if form == FidelityForm::Power {
+            u.push(h.tau_exponent);
+        }
         u.push(h.noise_variance.ln());
         u
     }
 
-    pub fn from_u(u: &[f64]) -> Hyper {
-        let d = u.len() - 5;
+    pub fn from_u(u: &[f64], form: FidelityForm) -> Hyper {
+        let d = u.len() - 5 - form.extra_params();
         Hyper {
             signal_variance: u[0].exp(),
             length_scales: u[1..=d].iter().map(|v| v.exp()).collect(),
             tau_cholesky: [u[d + 1].exp(), u[d + 2], u[d + 3].exp()],
-            noise_variance: u[d + 4].exp(),
+            noise_variance: u[u.len() - 1].exp(),
+            tau_exponent: match form {
+                FidelityForm::Linear => LINEAR_EXPONENT,
+                FidelityForm::Power => u[d + 4],
+            },
         }
     }
 }
 
 /// The kernel entry k(i, j) and its derivatives with respect to u's kernel coordinates
-/// (σ², ρ, L: all but the last, λ), written into `grad` (length d + 4).
+/// (σ², ρ, L, [β]: all but the last, λ), written into `grad` (length n_params − 1).
+#[allow(clippy::too_many_arguments)]
 pub fn k_and_grad_u(
     h: &Hyper,
+    form: FidelityForm,
     a: &[f64],
     ta: f64,
     b: &[f64],
@@ -172,8 +200,9 @@ pub fn k_and_grad_u(
     let dm = dm52_dr2(r2);
     // q = (Lᵀφ)·(Lᵀφ′) / |Lᵀφ_max|².
     let [l00, l10, l11] = h.tau_cholesky;
-    let p = [1.0, ta / tau_max];
-    let pq = [1.0, tb / tau_max];
+    let beta = h.tau_exponent;
+    let p = [1.0, fidelity::feature(ta, tau_max, beta)];
+    let pq = [1.0, fidelity::feature(tb, tau_max, beta)];
     let u = [l00 * p[0] + l10 * p[1], l11 * p[1]];
     let v = [l00 * pq[0] + l10 * pq[1], l11 * pq[1]];
     let w = [l00 + l10, l11];
@@ -197,6 +226,13 @@ pub fn k_and_grad_u(
     grad[d + 1] = sm * dq[0] * l00;
     grad[d + 2] = sm * dq[1];
     grad[d + 3] = sm * dq[2] * l11;
+    if form == FidelityForm::Power {
+        // g(τ_max) = 1 whatever β, so only num moves: ∂num/∂g_a = (l10, l11)·v, likewise for b.
+        let dga = fidelity::dfeature_dexponent(ta, tau_max, beta);
+        let dgb = fidelity::dfeature_dexponent(tb, tau_max, beta);
+        let dnum = (l10 * v[0] + l11 * v[1]) * dga + (l10 * u[0] + l11 * u[1]) * dgb;
+        grad[d + 4] = sm * dnum / nu;
+    }
     k
 }
 
@@ -212,6 +248,14 @@ mod tests {
             length_scales: (0..d).map(|j| 0.3 + 0.2 * j as f64).collect(),
             tau_cholesky: [0.8, -0.3, 0.5],
             noise_variance: 0.1,
+            tau_exponent: 1.0,
+        }
+    }
+
+    fn power(d: usize, beta: f64) -> Hyper {
+        Hyper {
+            tau_exponent: beta,
+            ..hyper(d)
         }
     }
 
@@ -237,37 +281,64 @@ mod tests {
 
     #[test]
     fn hyper_gradients_match_finite_differences() {
-        let h = hyper(3);
-        let (a, b) = ([0.1, 0.5, -0.2], [0.4, 0.1, 0.3]);
-        let (ta, tb, tmax) = (20.0, 70.0, 100.0);
-        let u0 = Params::to_u(&h);
-        let mut g = vec![0.0; 3 + 4];
-        k_and_grad_u(&h, &a, ta, &b, tb, tmax, &mut g);
-        let mut scratch = vec![0.0; 3 + 4];
-        for i in 0..g.len() {
-            let eps = 1e-6;
-            let mut up = u0.clone();
-            up[i] += eps;
-            let mut dn = u0.clone();
-            dn[i] -= eps;
-            let kp = k_and_grad_u(&Params::from_u(&up), &a, ta, &b, tb, tmax, &mut scratch);
-            let km = k_and_grad_u(&Params::from_u(&dn), &a, ta, &b, tb, tmax, &mut scratch);
-            let fd = (kp - km) / (2.0 * eps);
-            assert!(
-                (g[i] - fd).abs() < 1e-7 * (1.0 + fd.abs()),
-                "u[{i}]: {} vs {fd}",
-                g[i]
+        let cases = [
+            (hyper(3), FidelityForm::Linear),
+            (power(3, -1.0), FidelityForm::Power),
+            (power(3, 0.4), FidelityForm::Power),
+        ];
+        for (h, form) in cases {
+            let (a, b) = ([0.1, 0.5, -0.2], [0.4, 0.1, 0.3]);
+            let (ta, tb, tmax) = (20.0, 70.0, 100.0);
+            let u0 = Params::to_u(&h, form);
+            assert_eq!(u0.len(), n_params(3, form));
+            let back = Params::from_u(&u0, form);
+            assert_eq!(back.tau_exponent, h.tau_exponent);
+            assert!((back.noise_variance / h.noise_variance - 1.0).abs() < 1e-14);
+            let mut g = vec![0.0; u0.len() - 1];
+            k_and_grad_u(&h, form, &a, ta, &b, tb, tmax, &mut g);
+            let mut scratch = g.clone();
+            for i in 0..g.len() {
+                let eps = 1e-6;
+                let mut up = u0.clone();
+                up[i] += eps;
+                let mut dn = u0.clone();
+                dn[i] -= eps;
+                let hp = Params::from_u(&up, form);
+                let hm = Params::from_u(&dn, form);
+                let kp = k_and_grad_u(&hp, form, &a, ta, &b, tb, tmax, &mut scratch);
+                let km = k_and_grad_u(&hm, form, &a, ta, &b, tb, tmax, &mut scratch);
+                let fd = (kp - km) / (2.0 * eps);
+                assert!(
+                    (g[i] - fd).abs() < 1e-7 * (1.0 + fd.abs()),
+                    "{form:?} u[{i}]: {} vs {fd}",
+                    g[i]
+                );
+            }
+            // The value agrees with the Kernel form, and with φ(τ) = (1, (τ/τ_max)^β) written out.
+            let k = Kernel::new(&h, tmax);
+            let direct = k.k(&a, ta, &b, tb);
+            let v = k_and_grad_u(&h, form, &a, ta, &b, tb, tmax, &mut scratch);
+            assert!((v - direct).abs() < 1e-14);
+            let s = normalised_s(h.tau_cholesky);
+            let (ga, gb) = (
+                (ta / tmax).powf(h.tau_exponent),
+                (tb / tmax).powf(h.tau_exponent),
             );
+            let q = s[0][0] + s[0][1] * (ga + gb) + s[1][1] * ga * gb;
+            let by_hand = h.signal_variance * m52(k.r2(&a, &b)) * q;
+            assert!((by_hand - direct).abs() < 1e-12 * direct.abs().max(1.0));
         }
-        // The value agrees with the Kernel form.
-        let k = Kernel::new(&h, tmax);
-        let direct = k.k(&a, ta, &b, tb);
-        assert!((k_and_grad_u(&h, &a, ta, &b, tb, tmax, &mut scratch) - direct).abs() < 1e-14);
     }
 
     #[test]
     fn theta_gradient_matches_finite_differences_and_vanishes_at_r_zero() {
-        let k = Kernel::new(&hyper(3), 100.0);
+        for h in [hyper(3), power(3, -1.3)] {
+            theta_gradient_case(&h);
+        }
+    }
+
+    fn theta_gradient_case(h: &Hyper) {
+        let k = Kernel::new(h, 100.0);
         let (a, b) = ([0.1, 0.5, -0.2], [0.4, 0.1, 0.3]);
         let mut g = [0.0; 3];
         k.grad_a(&a, 30.0, &b, 100.0, &mut g);
@@ -290,12 +361,14 @@ mod tests {
             pts in prop::collection::vec((-2.0f64..2.0, -2.0f64..2.0, 1u64..=4), 1..25),
             l in (0.05f64..3.0, -3.0f64..3.0, 0.01f64..3.0),
             ls in (0.05f64..5.0, 0.05f64..5.0),
+            beta in -3.0f64..3.0,
         ) {
             let h = Hyper {
                 signal_variance: 2.0,
                 length_scales: vec![ls.0, ls.1],
                 tau_cholesky: [l.0, l.1, l.2],
                 noise_variance: 0.0,
+                tau_exponent: beta,
             };
             let k = Kernel::new(&h, 4.0);
             let n = pts.len();

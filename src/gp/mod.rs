@@ -2,6 +2,7 @@
 //! hyperparameters.
 
 mod block;
+pub mod fidelity;
 pub mod hyper;
 pub mod kernel;
 mod packed;

@@ -402,6 +402,7 @@ mod tests {
             length_scales: (0..d).map(|j| 0.4 + 0.3 * j as f64).collect(),
             tau_cholesky: [0.9, -0.4, 0.6],
             noise_variance: 0.05,
+            tau_exponent: 1.0,
         };
         Kernel::new(&h, 10.0)
     }

@@ -15,6 +15,7 @@ use super::error::{AppError, ErrorBody};
 use super::extract::{JsonBody, Path};
 use super::idempotency::{self, answer};
 use super::App;
+use crate::gp::fidelity::FidelityKernel;
 use crate::rl::Task;
 use crate::service::{BudgetCost, ServiceError, Study, StudyConfig, StudySummary};
 use crate::space::{Goal, Param, Space, Strategy, StudySpec};
@@ -54,6 +55,9 @@ pub struct CreateStudy {
     /// One run to τ_max reports every smaller budget it passes (default false).
     pub checkpoints: Option<bool>,
     pub task: Option<Task>,
+    /// The model's budget feature (default `auto`): `linear` is the paper's kernel, `power`
+    /// learns g(τ) = (τ/τ_max)^β, `auto` picks between them at every refit (docs/model.md).
+    pub fidelity_kernel: Option<FidelityKernel>,
 }
 
 impl CreateStudy {
@@ -76,6 +80,7 @@ impl CreateStudy {
             lease_seconds: parse_lease(self.lease_seconds.unwrap_or(3600))? as u64,
             checkpoints: self.checkpoints.unwrap_or(false),
             task: self.task,
+            fidelity_kernel: self.fidelity_kernel.unwrap_or(FidelityKernel::Auto),
         };
         config.spec()?;
         Ok(config)

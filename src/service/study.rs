@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
 use super::ServiceError;
+use crate::gp::fidelity::FidelityKernel;
 use crate::rl::Task;
 use crate::space::{Goal, Param, Space, SpecError, Strategy, StudySpec};
 use crate::store::StudyRow;
@@ -24,6 +25,11 @@ pub struct StudyConfig {
     pub lease_seconds: u64,
     pub checkpoints: bool,
     pub task: Option<Task>,
+    /// The model's budget feature; absent means `linear` (studies stored before the field).
+    // Not written when linear, so a linear study's stored spec is byte for byte what it was
+    // before the field existed, and an identical create of such a study still matches it.
+    #[serde(default, skip_serializing_if = "FidelityKernel::is_linear")]
+    pub fidelity_kernel: FidelityKernel,
 }
 
 impl StudyConfig {
@@ -41,6 +47,7 @@ impl StudyConfig {
             self.seed,
             self.checkpoints,
         )
+        .map(|s| s.with_fidelity_kernel(self.fidelity_kernel))
     }
 }
 

@@ -7,6 +7,7 @@ use tempfile::TempDir;
 
 use super::*;
 use crate::error_code::ErrorCode;
+use crate::gp::fidelity::FidelityKernel;
 use crate::space::{Goal, Param, Strategy};
 use crate::store::{Import, ResultIn, StoreError, TrialRow, Written};
 
@@ -29,6 +30,7 @@ fn config() -> StudyConfig {
         lease_seconds: 60,
         checkpoints: false,
         task: None,
+        fidelity_kernel: FidelityKernel::Linear,
     }
 }
 
