@@ -1903,10 +1903,18 @@ components:
             type: number
             format: double
           description: Posterior variance of f at each point.
+    RecommendationRule:
+      type: string
+      description: Which rule chose θ* (the study's strategy decides it).
+      enum:
+      - posterior_mean_argmax
+      - best_observed_on_model
+      - best_observed_mean
     RecommendationView:
       type: object
       required:
       - theta
+      - rule
       - mean
       - tau
       - n
@@ -1936,6 +1944,9 @@ components:
           type: integer
           description: Observations in the model.
           minimum: 0
+        rule:
+          $ref: '#/components/schemas/RecommendationRule'
+          description: The rule that chose θ*.
         std:
           type:
           - number

@@ -48,7 +48,7 @@ pub use history::{BestObserved, Observation};
 #[cfg(test)]
 use model_cache::last_threshold;
 pub use model_cache::{Fit, ModelSnapshot, FIT_RANDOM_STARTS};
-pub use recommendation::{Recommendation, RecommendedDesign};
+pub use recommendation::{Recommendation, RecommendationRule, RecommendedDesign};
 
 use model_cache::Model;
 use strategies::Behaviour;
@@ -244,6 +244,7 @@ impl Engine {
         };
         Ok(Recommendation {
             theta: design.theta,
+            rule: self.behaviour().recommends.into(),
             tau: self.spec.space.tau_max(),
             mean: design.mean,
             std: design.std,

@@ -12,11 +12,34 @@ use crate::acquisition::recommend::{best_mean, Effort as RecommendEffort};
 use crate::gp::posterior::Posterior;
 use crate::seed::{engine_stream, Purpose};
 
-/// The answer to `GET /recommendation`: θ* at τ_max, its posterior (or observed) mean, and the
-/// stopping signal.
+/// Which rule chose θ* (the study's strategy decides it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, utoipa::ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum RecommendationRule {
+    /// The argmax (argmin when minimising) of the posterior mean at τ_max over Θ (besd, ei, lcb).
+    PosteriorMeanArgmax,
+    /// The best observed θ, with the model's belief there once it has one.
+    BestObservedOnModel,
+    /// The best observed θ and the mean of its replicates at τ_max, without a model.
+    BestObservedMean,
+}
+
+impl From<Recommends> for RecommendationRule {
+    fn from(r: Recommends) -> Self {
+        match r {
+            Recommends::ModelArgmax => RecommendationRule::PosteriorMeanArgmax,
+            Recommends::BestObservedOnModel => RecommendationRule::BestObservedOnModel,
+            Recommends::BestObservedMean => RecommendationRule::BestObservedMean,
+        }
+    }
+}
+
+/// The answer to `GET /recommendation`: θ* at τ_max, its posterior (or observed) mean, the rule
+/// that chose it, and the stopping signal.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Recommendation {
     pub theta: Vec<f64>,
+    pub rule: RecommendationRule,
     pub tau: u64,
     pub mean: f64,
     pub std: Option<f64>,

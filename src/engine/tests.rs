@@ -337,6 +337,7 @@ fn recommendations_follow_the_strategy() {
     let mut e = filled(Strategy::Besd, 20);
     let r = e.recommend().unwrap();
     assert_eq!(r.tau, 100);
+    assert_eq!(r.rule, RecommendationRule::PosteriorMeanArgmax);
     assert!(r.std.is_some() && r.best_gain_per_cost.is_some_and(|g| g >= 0.0));
     // The model's own argmin: no observed θ has a lower mean at τ_max.
     let pts: Vec<(Vec<f64>, u64)> = e.obs.iter().map(|o| (o.theta.clone(), 100)).collect();
@@ -345,6 +346,7 @@ fn recommendations_follow_the_strategy() {
     let mut h = filled(Strategy::Random, 20);
     let r = h.recommend().unwrap();
     let bo = r.best_observed.clone().unwrap();
+    assert_eq!(r.rule, RecommendationRule::BestObservedMean);
     assert_eq!((r.theta, r.mean, r.std), (bo.theta, bo.y, None));
     assert_eq!(bo.tau, 100);
 }

@@ -13,7 +13,7 @@ use super::error::{AppError, ErrorBody};
 use super::extract::{JsonBody, Path, Query};
 use super::studies::study_in_body;
 use super::App;
-use crate::engine::ModelSnapshot;
+use crate::engine::{ModelSnapshot, RecommendationRule};
 use crate::service::Study;
 
 pub fn router() -> Router<App> {
@@ -47,6 +47,8 @@ pub struct BestObservedView {
 pub struct RecommendationView {
     /// θ* = argmax (argmin when minimising) of the posterior mean at τ_max.
     pub theta: Vec<f64>,
+    /// The rule that chose θ*.
+    pub rule: RecommendationRule,
     /// Posterior mean of f(θ*, τ_max) (the observed mean for hyperband and random).
     pub mean: f64,
     /// Posterior standard deviation there; null for hyperband and random.
@@ -84,6 +86,7 @@ pub async fn recommendation(
     let (rec, cumulative_cost) = (report.recommendation, report.cumulative_cost);
     Ok(Json(RecommendationView {
         theta: rec.theta,
+        rule: rec.rule,
         mean: rec.mean,
         std: rec.std,
         tau: rec.tau,

@@ -43,6 +43,7 @@ async fn the_whole_loop() {
         "{rec}"
     );
     assert_eq!(rec["tau"], 100);
+    assert_eq!(rec["rule"], "posterior_mean_argmax");
     assert!(rec["std"].as_f64().is_some_and(|s| s >= 0.0));
     assert!(
         rec["best_gain_per_cost"].as_f64().is_some_and(|g| g >= 0.0),
