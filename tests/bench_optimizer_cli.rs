@@ -52,7 +52,7 @@ fn writes_consistent_csv_and_the_same_files_on_any_number_of_threads() {
     let two = dir.path().join("two");
     let stdout = bench(&one, &[SMALL, &["--jobs", "1"]].concat());
     bench(&two, &[SMALL, &["--jobs", "2"]].concat());
-    for name in ["regret.csv", "summary.csv"] {
+    for name in ["regret.csv", "summary.csv", "trace.csv"] {
         assert_eq!(
             std::fs::read(one.join(name)).unwrap(),
             std::fs::read(two.join(name)).unwrap(),
@@ -87,6 +87,36 @@ fn writes_consistent_csv_and_the_same_files_on_any_number_of_threads() {
             .entry((r[0].clone(), r[1].clone(), r[3].clone()))
             .or_default()
             .push(regret);
+    }
+
+    // Each regret at a fraction is that of the last trial whose cumulative cost fits in it.
+    let (header, trace) = read_csv(&one.join("trace.csv"));
+    assert_eq!(
+        header,
+        ["problem", "arm", "seed", "trial", "tau", "phase", "cost", "regret"]
+    );
+    for r in &rows {
+        let cost: f64 = r[4].parse().unwrap();
+        let run: Vec<&Vec<String>> = trace.iter().filter(|t| t[..3] == r[..3]).collect();
+        assert!(!run.is_empty());
+        let costs: Vec<f64> = run.iter().map(|t| t[6].parse().unwrap()).collect();
+        assert!(costs.windows(2).all(|w| w[0] < w[1]));
+        assert!(*costs.last().unwrap() <= budget(&r[0]));
+        let in_force = run
+            .iter()
+            .rev()
+            .find(|t| t[6].parse::<f64>().unwrap() <= cost)
+            .expect("a recommendation by 25 % of these budgets");
+        assert_eq!(in_force[7], r[5], "{r:?}");
+    }
+    for t in &trace {
+        let budgets: &[&str] = if t[0] == "demo" {
+            &["100", "300", "1000"]
+        } else {
+            &["200", "600", "1000"]
+        };
+        assert!(budgets.contains(&t[4].as_str()), "{t:?}");
+        assert!(["initial", "model"].contains(&t[5].as_str()), "{t:?}");
     }
 
     let (header, rows) = read_csv(&one.join("summary.csv"));

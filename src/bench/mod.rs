@@ -4,7 +4,8 @@
 //!
 //! - [`functions`]: the analytic test functions with a fidelity;
 //! - [`problem`]: a problem's space, trial results, costs and regret;
-//! - [`run`]: one run, suggest → evaluate → observe until the budget is spent;
+//! - [`run`]: one run, suggest → evaluate → observe until the budget is spent, the regret of
+//!   the recommendation after every trial;
 //! - [`report`]: the regret table and the CSV files.
 
 pub mod functions;
@@ -120,8 +121,9 @@ pub struct ProblemResult {
     pub wall: Duration,
 }
 
-/// Runs every problem in turn, its arms × seeds in parallel (on the current rayon pool), and
-/// scores each run at [`FRACTIONS`] of the budget. Deterministic given the config.
+/// Runs every problem in turn, its arms × seeds in parallel (on the current rayon pool), each
+/// recommendation scored as it is made, and reads each run at [`FRACTIONS`] of the budget.
+/// Deterministic given the config.
 pub fn run(
     config: &Config,
     mut on_problem: impl FnMut(&ProblemResult),
@@ -139,8 +141,8 @@ pub fn run(
         let scored: Vec<(RunResult, Vec<RegretRow>)> = jobs
             .par_iter()
             .map(|&(arm, seed)| {
-                let r = run::run(problem, arm, seed, budget, config.noise)?;
-                let rows = score(&r, &scorer)?;
+                let r = run::run(problem, arm, seed, budget, config.noise, &scorer)?;
+                let rows = at_fractions(&r);
                 Ok((r, rows))
             })
             .collect::<Result<_, BenchError>>()?;
@@ -158,23 +160,19 @@ pub fn run(
     Ok(out)
 }
 
-fn score(r: &RunResult, scorer: &Scorer) -> Result<Vec<RegretRow>, BenchError> {
+fn at_fractions(r: &RunResult) -> Vec<RegretRow> {
     FRACTIONS
         .iter()
         .map(|&fraction| {
             let cost = fraction * r.budget;
-            let regret = match r.theta_at(cost) {
-                Some(theta) => scorer.regret(theta)?,
-                None => f64::NAN,
-            };
-            Ok(RegretRow {
+            RegretRow {
                 problem: r.problem,
                 arm: r.arm.name(),
                 seed: r.seed,
                 fraction,
                 cost,
-                regret,
-            })
+                regret: r.at(cost).map_or(f64::NAN, |record| record.regret),
+            }
         })
         .collect()
 }

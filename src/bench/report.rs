@@ -1,14 +1,16 @@
 //! The bench's outputs: the summary (mean regret ± standard error over seeds at each fraction
 //! of the budget, and the share of the cost the initial design spent), as a text table and as
-//! `regret.csv` / `summary.csv`. No field holds a comma, so no quoting is needed; numbers are
+//! `regret.csv` / `summary.csv`, and every trial's regret as `trace.csv`. No field holds a comma, so no quoting is needed; numbers are
 //! in Rust's shortest round-trip form, so equal runs write equal files.
 
 use std::fmt::Write as _;
 use std::path::Path;
 
 use super::{ProblemResult, FRACTIONS};
+use crate::engine::Phase;
 
 pub const REGRET_HEADER: &str = "problem,arm,seed,fraction,cost,regret";
+pub const TRACE_HEADER: &str = "problem,arm,seed,trial,tau,phase,cost,regret";
 pub const SUMMARY_HEADER: &str =
     "problem,arm,fraction,cost,seeds,regret_mean,regret_se,initial_cost_share";
 
@@ -157,6 +159,33 @@ pub fn regret_csv(results: &[ProblemResult]) -> String {
     s
 }
 
+/// Every trial of every run with the regret of the recommendation after it.
+pub fn trace_csv(results: &[ProblemResult]) -> String {
+    let mut s = format!("{TRACE_HEADER}\n");
+    for result in results {
+        for run in &result.runs {
+            for r in &run.records {
+                let phase = match r.phase {
+                    Phase::Initial => "initial",
+                    Phase::Model => "model",
+                };
+                let _ = writeln!(
+                    s,
+                    "{},{},{},{},{},{phase},{},{}",
+                    run.problem,
+                    run.arm.name(),
+                    run.seed,
+                    r.trial,
+                    r.tau,
+                    r.cost,
+                    r.regret
+                );
+            }
+        }
+    }
+    s
+}
+
 pub fn summary_csv(results: &[ProblemResult]) -> String {
     let mut s = format!("{SUMMARY_HEADER}\n");
     for result in results {
@@ -178,12 +207,13 @@ pub fn summary_csv(results: &[ProblemResult]) -> String {
     s
 }
 
-/// Writes `regret.csv` and `summary.csv` into `dir` (created if needed); returns their paths.
+/// Writes `regret.csv`, `summary.csv` and `trace.csv` into `dir` (created if needed); returns their paths.
 pub fn write(dir: &Path, results: &[ProblemResult]) -> std::io::Result<Vec<std::path::PathBuf>> {
     std::fs::create_dir_all(dir)?;
     let files = [
         ("regret.csv", regret_csv(results)),
         ("summary.csv", summary_csv(results)),
+        ("trace.csv", trace_csv(results)),
     ];
     let mut paths = Vec::new();
     for (name, text) in files {

@@ -1,20 +1,27 @@
 //! One bench run: an arm on a problem with a seed, driving the [`Engine`] as the service would
 //! (suggest one trial, evaluate it, observe its results) until the next trial would take the
-//! cumulative cost past the budget, recording the engine's recommendation after every trial.
+//! cumulative cost past the budget, recording the engine's recommendation and its regret after
+//! every trial.
 
 use std::time::{Duration, Instant};
 
-use super::problem::Problem;
+use super::problem::{Problem, Scorer};
 use super::{Arm, BenchError};
 use crate::engine::{Engine, EngineError, Observation, Phase, Trial, TrialState};
 use crate::space::{Goal, Strategy, StudySpec};
 
-/// The engine's recommendation once a trial's results are in.
+/// A trial and the engine's recommendation once its results are in.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Record {
+    /// The trial's index in the run.
+    pub trial: usize,
+    pub tau: u64,
+    pub phase: Phase,
     /// Cumulative cost after the trial.
     pub cost: f64,
     pub theta: Vec<f64>,
+    /// The noise-free regret of `theta` ([`Scorer::regret`]).
+    pub regret: f64,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -31,16 +38,12 @@ pub struct RunResult {
 }
 
 impl RunResult {
-    /// The recommendation in force at cumulative cost `cost`: the one after the last trial
-    /// that fits (`None` before the first).
-    pub fn theta_at(&self, cost: f64) -> Option<&[f64]> {
+    /// The record in force at cumulative cost `cost`: the one after the last trial that fits
+    /// (`None` before the first recommendation).
+    pub fn at(&self, cost: f64) -> Option<&Record> {
         // A relative slack, so that a fraction of the budget that the trials hit exactly counts.
         let limit = cost * (1.0 + 1e-12);
-        self.records
-            .iter()
-            .take_while(|r| r.cost <= limit)
-            .last()
-            .map(|r| r.theta.as_slice())
+        self.records.iter().take_while(|r| r.cost <= limit).last()
     }
 }
 
@@ -64,6 +67,7 @@ pub fn run(
     seed: u64,
     budget: f64,
     noise: f64,
+    scorer: &Scorer,
 ) -> Result<RunResult, BenchError> {
     let start = Instant::now();
     let mut engine = Engine::new(study_spec(problem, arm, seed));
@@ -94,6 +98,7 @@ pub fn run(
         if s.phase == Phase::Initial {
             initial_cost += cost;
         }
+        let (tau, phase) = (s.tau, s.phase);
         trials.push(Trial {
             theta: s.theta,
             tau: s.tau,
@@ -102,7 +107,11 @@ pub fn run(
         });
         match engine.recommended_design() {
             Ok(d) => records.push(Record {
+                trial: trials.len() - 1,
+                tau,
+                phase,
                 cost: spent,
+                regret: scorer.regret(&d.theta)?,
                 theta: d.theta,
             }),
             Err(EngineError::NotReady) => {}
