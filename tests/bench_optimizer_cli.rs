@@ -190,9 +190,36 @@ fn usage_errors_exit_with_status_2() {
         &["--cost-budget", "branin=x"],
         &["--noise", "-1"],
         &["--jobs", "0"],
+        &["--fidelity-kernels", "cubic"],
     ] {
         let o = besd(&[&["bench-optimizer"], args].concat());
         assert_eq!(o.status.code(), Some(2), "{args:?}");
         assert!(String::from_utf8_lossy(&o.stderr).contains("error:"));
     }
+}
+
+/// `--fidelity-kernels` crosses the model strategies with each kernel; random runs once.
+#[test]
+fn fidelity_kernels_add_arms_for_the_model_strategies() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    bench(
+        &out,
+        &[
+            "--problems",
+            "demo",
+            "--strategies",
+            "besd,random",
+            "--fidelity-kernels",
+            "linear,auto",
+            "--seeds",
+            "1",
+            "--cost-budget",
+            "demo=3000",
+        ],
+    );
+    let (_, rows) = read_csv(&out.join("summary.csv"));
+    let mut arms: Vec<&str> = rows.iter().map(|r| r[1].as_str()).collect();
+    arms.dedup();
+    assert_eq!(arms, ["besd", "besd/auto", "random"]);
 }

@@ -22,21 +22,47 @@ pub use problem::{Problem, Scorer};
 pub use run::{Record, RunResult};
 
 use crate::engine::EngineError;
+use crate::gp::fidelity::FidelityKernel;
 use crate::rl::RlError;
 use crate::space::Strategy;
 
 /// The fractions of the cost budget at which recommendations are scored.
 pub const FRACTIONS: [f64; 4] = [0.25, 0.5, 0.75, 1.0];
 
-/// What a run optimises with: a strategy (the place to add the engine settings an arm varies).
+/// What a run optimises with: a strategy and the model's budget feature.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Arm {
     pub strategy: Strategy,
+    pub fidelity_kernel: FidelityKernel,
 }
 
 impl Arm {
+    /// The strategy's name, with `/kernel` unless the kernel is the paper's linear one.
     pub fn name(&self) -> String {
-        strategy_name(self.strategy).to_string()
+        let s = strategy_name(self.strategy);
+        match self.fidelity_kernel {
+            FidelityKernel::Linear => s.to_string(),
+            FidelityKernel::Power => format!("{s}/power"),
+            FidelityKernel::Auto => format!("{s}/auto"),
+        }
+    }
+
+    /// The arms of every strategy with every kernel, except that a kernel other than linear is
+    /// only tried where a model chooses the trials (hyperband and random would repeat linear).
+    pub fn grid(strategies: &[Strategy], kernels: &[FidelityKernel]) -> Vec<Arm> {
+        let models = |s: Strategy| matches!(s, Strategy::Besd | Strategy::Ei | Strategy::Lcb);
+        strategies
+            .iter()
+            .flat_map(|&strategy| {
+                kernels
+                    .iter()
+                    .filter(move |&&k| k == FidelityKernel::Linear || models(strategy))
+                    .map(move |&fidelity_kernel| Arm {
+                        strategy,
+                        fidelity_kernel,
+                    })
+            })
+            .collect()
     }
 }
 

@@ -59,6 +59,7 @@ pub fn study_spec(problem: Problem, arm: &Arm, seed: u64) -> StudySpec {
         problem.checkpoints(),
     )
     .expect("the problem tables are valid")
+    .with_fidelity_kernel(arm.fidelity_kernel)
 }
 
 pub fn run(

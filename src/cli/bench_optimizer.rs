@@ -7,6 +7,7 @@ use std::time::Instant;
 
 use super::CliError;
 use crate::bench::{self, report, Arm, Config, Problem};
+use crate::gp::fidelity::FidelityKernel;
 
 #[derive(Debug, clap::Args)]
 pub(crate) struct Args {
@@ -16,6 +17,9 @@ pub(crate) struct Args {
     /// Comma-separated strategies among besd, ei, lcb, hyperband, random.
     #[arg(long, default_value = "besd,ei,lcb,hyperband,random")]
     strategies: String,
+    /// Comma-separated fidelity kernels among linear, power, auto, for besd, ei and lcb.
+    #[arg(long, default_value = "linear")]
+    fidelity_kernels: String,
     /// Runs (seeds 0..N) per problem and arm.
     #[arg(long, default_value_t = 5)]
     seeds: u64,
@@ -83,6 +87,10 @@ fn parse_budgets(text: &str, problems: &[Problem]) -> Result<BTreeMap<Problem, f
 pub(crate) fn run(args: Args) -> Result<(), CliError> {
     let problems = parse_list("--problems", &args.problems, |s| s.parse::<Problem>())?;
     let strategies = parse_list("--strategies", &args.strategies, bench::parse_strategy)?;
+    let kernels = parse_list("--fidelity-kernels", &args.fidelity_kernels, |s| {
+        serde_json::from_value::<FidelityKernel>(serde_json::Value::from(s))
+            .map_err(|_| format!("unknown fidelity kernel {s:?} (linear, power, auto)"))
+    })?;
     if args.seeds == 0 {
         return Err(CliError::usage("--seeds must be at least 1"));
     }
@@ -103,10 +111,7 @@ pub(crate) fn run(args: Args) -> Result<(), CliError> {
     };
     let config = Config {
         problems,
-        arms: strategies
-            .into_iter()
-            .map(|strategy| Arm { strategy })
-            .collect(),
+        arms: Arm::grid(&strategies, &kernels),
         seeds: args.seeds,
         budgets,
         noise: args.noise,
