@@ -4,7 +4,8 @@
 //!
 //! - [`functions`]: the analytic test functions with a fidelity;
 //! - [`problem`]: a problem's space, trial results, costs and regret;
-//! - [`run`]: one run, suggest → evaluate → observe until the budget is spent;
+//! - [`run`]: one run, suggest → evaluate → observe until the budget is spent, the regret of
+//!   the recommendation after every trial;
 //! - [`report`]: the regret table and the CSV files.
 
 pub mod functions;
@@ -21,21 +22,47 @@ pub use problem::{Problem, Scorer};
 pub use run::{Record, RunResult};
 
 use crate::engine::EngineError;
+use crate::gp::fidelity::FidelityKernel;
 use crate::rl::RlError;
 use crate::space::Strategy;
 
 /// The fractions of the cost budget at which recommendations are scored.
 pub const FRACTIONS: [f64; 4] = [0.25, 0.5, 0.75, 1.0];
 
-/// What a run optimises with: a strategy (the place to add the engine settings an arm varies).
+/// What a run optimises with: a strategy and the model's budget feature.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Arm {
     pub strategy: Strategy,
+    pub fidelity_kernel: FidelityKernel,
 }
 
 impl Arm {
+    /// The strategy's name, with `/kernel` unless the kernel is the paper's linear one.
     pub fn name(&self) -> String {
-        strategy_name(self.strategy).to_string()
+        let s = strategy_name(self.strategy);
+        match self.fidelity_kernel {
+            FidelityKernel::Linear => s.to_string(),
+            FidelityKernel::Power => format!("{s}/power"),
+            FidelityKernel::Auto => format!("{s}/auto"),
+        }
+    }
+
+    /// The arms of every strategy with every kernel, except that a kernel other than linear is
+    /// only tried where a model chooses the trials (hyperband and random would repeat linear).
+    pub fn grid(strategies: &[Strategy], kernels: &[FidelityKernel]) -> Vec<Arm> {
+        let models = |s: Strategy| matches!(s, Strategy::Besd | Strategy::Ei | Strategy::Lcb);
+        strategies
+            .iter()
+            .flat_map(|&strategy| {
+                kernels
+                    .iter()
+                    .filter(move |&&k| k == FidelityKernel::Linear || models(strategy))
+                    .map(move |&fidelity_kernel| Arm {
+                        strategy,
+                        fidelity_kernel,
+                    })
+            })
+            .collect()
     }
 }
 
@@ -120,8 +147,9 @@ pub struct ProblemResult {
     pub wall: Duration,
 }
 
-/// Runs every problem in turn, its arms × seeds in parallel (on the current rayon pool), and
-/// scores each run at [`FRACTIONS`] of the budget. Deterministic given the config.
+/// Runs every problem in turn, its arms × seeds in parallel (on the current rayon pool), each
+/// recommendation scored as it is made, and reads each run at [`FRACTIONS`] of the budget.
+/// Deterministic given the config.
 pub fn run(
     config: &Config,
     mut on_problem: impl FnMut(&ProblemResult),
@@ -139,8 +167,8 @@ pub fn run(
         let scored: Vec<(RunResult, Vec<RegretRow>)> = jobs
             .par_iter()
             .map(|&(arm, seed)| {
-                let r = run::run(problem, arm, seed, budget, config.noise)?;
-                let rows = score(&r, &scorer)?;
+                let r = run::run(problem, arm, seed, budget, config.noise, &scorer)?;
+                let rows = at_fractions(&r);
                 Ok((r, rows))
             })
             .collect::<Result<_, BenchError>>()?;
@@ -158,23 +186,19 @@ pub fn run(
     Ok(out)
 }
 
-fn score(r: &RunResult, scorer: &Scorer) -> Result<Vec<RegretRow>, BenchError> {
+fn at_fractions(r: &RunResult) -> Vec<RegretRow> {
     FRACTIONS
         .iter()
         .map(|&fraction| {
             let cost = fraction * r.budget;
-            let regret = match r.theta_at(cost) {
-                Some(theta) => scorer.regret(theta)?,
-                None => f64::NAN,
-            };
-            Ok(RegretRow {
+            RegretRow {
                 problem: r.problem,
                 arm: r.arm.name(),
                 seed: r.seed,
                 fraction,
                 cost,
-                regret,
-            })
+                regret: r.at(cost).map_or(f64::NAN, |record| record.regret),
+            }
         })
         .collect()
 }
