@@ -181,10 +181,36 @@ fn besd_ends_ahead_of_random_search_on_the_borehole() {
 }
 
 #[test]
+fn each_fidelity_kernel_is_an_arm_of_every_strategy() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    bench(
+        &out,
+        &[
+            "--problems",
+            "demo",
+            "--strategies",
+            "besd,random",
+            "--fidelity-kernels",
+            "linear,auto",
+            "--seeds",
+            "1",
+        ],
+    );
+    let (_, rows) = read_csv(&out.join("summary.csv"));
+    let arms: Vec<&str> = rows.iter().step_by(4).map(|r| r[1].as_str()).collect();
+    assert_eq!(
+        arms,
+        ["besd/linear", "besd/auto", "random/linear", "random/auto"]
+    );
+}
+
+#[test]
 fn usage_errors_exit_with_status_2() {
     for args in [
         &["--problems", "park"][..],
         &["--strategies", "tpe"],
+        &["--fidelity-kernels", "cubic"],
         &["--seeds", "0"],
         &["--cost-budget", "-3"],
         &["--cost-budget", "branin=x"],

@@ -22,22 +22,59 @@ pub use problem::{Problem, Scorer};
 pub use run::{Record, RunResult};
 
 use crate::engine::EngineError;
+use crate::gp::fidelity::FidelityKernel;
 use crate::rl::RlError;
 use crate::space::Strategy;
 
 /// The fractions of the cost budget at which recommendations are scored.
 pub const FRACTIONS: [f64; 4] = [0.25, 0.5, 0.75, 1.0];
 
-/// What a run optimises with: a strategy (the place to add the engine settings an arm varies).
+/// What a run optimises with: a strategy and the engine settings an arm varies.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Arm {
     pub strategy: Strategy,
+    /// `None`: what a new study gets from the service ([`NEW_STUDY_FIDELITY_KERNEL`]).
+    pub fidelity_kernel: Option<FidelityKernel>,
 }
 
+/// The fidelity kernel of a study created without one (POST /studies).
+pub const NEW_STUDY_FIDELITY_KERNEL: FidelityKernel = FidelityKernel::Auto;
+
 impl Arm {
+    /// The strategy, with `/kernel` when the arm names a fidelity kernel.
     pub fn name(&self) -> String {
-        strategy_name(self.strategy).to_string()
+        match self.fidelity_kernel {
+            None => strategy_name(self.strategy).to_string(),
+            Some(k) => format!("{}/{}", strategy_name(self.strategy), kernel_name(k)),
+        }
     }
+
+    pub fn fidelity_kernel(&self) -> FidelityKernel {
+        self.fidelity_kernel.unwrap_or(NEW_STUDY_FIDELITY_KERNEL)
+    }
+}
+
+pub const FIDELITY_KERNELS: [FidelityKernel; 3] = [
+    FidelityKernel::Linear,
+    FidelityKernel::Power,
+    FidelityKernel::Auto,
+];
+
+pub fn kernel_name(k: FidelityKernel) -> &'static str {
+    match k {
+        FidelityKernel::Linear => "linear",
+        FidelityKernel::Power => "power",
+        FidelityKernel::Auto => "auto",
+    }
+}
+
+pub fn parse_kernel(s: &str) -> Result<FidelityKernel, String> {
+    FIDELITY_KERNELS
+        .into_iter()
+        .find(|&k| kernel_name(k) == s)
+        .ok_or_else(|| {
+            format!("unknown fidelity kernel {s:?}: expected one of linear, power, auto")
+        })
 }
 
 pub const STRATEGIES: [Strategy; 5] = [

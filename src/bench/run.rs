@@ -48,7 +48,7 @@ impl RunResult {
 }
 
 /// The study a run optimises: the problem's space, budgets, initial design and checkpoints,
-/// minimised, seeded by the run's seed.
+/// minimised, seeded by the run's seed, with the arm's fidelity kernel.
 pub fn study_spec(problem: Problem, arm: &Arm, seed: u64) -> StudySpec {
     StudySpec::new(
         problem.space(),
@@ -59,6 +59,7 @@ pub fn study_spec(problem: Problem, arm: &Arm, seed: u64) -> StudySpec {
         problem.checkpoints(),
     )
     .expect("the problem tables are valid")
+    .with_fidelity_kernel(arm.fidelity_kernel())
 }
 
 pub fn run(

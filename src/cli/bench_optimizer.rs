@@ -16,6 +16,10 @@ pub(crate) struct Args {
     /// Comma-separated strategies among besd, ei, lcb, hyperband, random.
     #[arg(long, default_value = "besd,ei,lcb,hyperband,random")]
     strategies: String,
+    /// Comma-separated fidelity kernels among linear, power, auto: every strategy runs with
+    /// each (arms strategy/kernel) [default: a new study's, arms named by the strategy alone].
+    #[arg(long)]
+    fidelity_kernels: Option<String>,
     /// Runs (seeds 0..N) per problem and arm.
     #[arg(long, default_value_t = 5)]
     seeds: u64,
@@ -83,6 +87,13 @@ fn parse_budgets(text: &str, problems: &[Problem]) -> Result<BTreeMap<Problem, f
 pub(crate) fn run(args: Args) -> Result<(), CliError> {
     let problems = parse_list("--problems", &args.problems, |s| s.parse::<Problem>())?;
     let strategies = parse_list("--strategies", &args.strategies, bench::parse_strategy)?;
+    let kernels = match &args.fidelity_kernels {
+        Some(text) => parse_list("--fidelity-kernels", text, bench::parse_kernel)?
+            .into_iter()
+            .map(Some)
+            .collect(),
+        None => vec![None],
+    };
     if args.seeds == 0 {
         return Err(CliError::usage("--seeds must be at least 1"));
     }
@@ -104,8 +115,13 @@ pub(crate) fn run(args: Args) -> Result<(), CliError> {
     let config = Config {
         problems,
         arms: strategies
-            .into_iter()
-            .map(|strategy| Arm { strategy })
+            .iter()
+            .flat_map(|&strategy| {
+                kernels.iter().map(move |&fidelity_kernel| Arm {
+                    strategy,
+                    fidelity_kernel,
+                })
+            })
             .collect(),
         seeds: args.seeds,
         budgets,
