@@ -181,26 +181,7 @@ fn besd_ends_ahead_of_random_search_on_the_borehole() {
 }
 
 #[test]
-fn usage_errors_exit_with_status_2() {
-    for args in [
-        &["--problems", "park"][..],
-        &["--strategies", "tpe"],
-        &["--seeds", "0"],
-        &["--cost-budget", "-3"],
-        &["--cost-budget", "branin=x"],
-        &["--noise", "-1"],
-        &["--jobs", "0"],
-        &["--fidelity-kernels", "cubic"],
-    ] {
-        let o = besd(&[&["bench-optimizer"], args].concat());
-        assert_eq!(o.status.code(), Some(2), "{args:?}");
-        assert!(String::from_utf8_lossy(&o.stderr).contains("error:"));
-    }
-}
-
-/// `--fidelity-kernels` crosses the model strategies with each kernel; random runs once.
-#[test]
-fn fidelity_kernels_add_arms_for_the_model_strategies() {
+fn each_fidelity_kernel_is_an_arm_of_every_strategy() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
     bench(
@@ -214,12 +195,30 @@ fn fidelity_kernels_add_arms_for_the_model_strategies() {
             "linear,auto",
             "--seeds",
             "1",
-            "--cost-budget",
-            "demo=3000",
         ],
     );
     let (_, rows) = read_csv(&out.join("summary.csv"));
-    let mut arms: Vec<&str> = rows.iter().map(|r| r[1].as_str()).collect();
-    arms.dedup();
-    assert_eq!(arms, ["besd", "besd/auto", "random"]);
+    let arms: Vec<&str> = rows.iter().step_by(4).map(|r| r[1].as_str()).collect();
+    assert_eq!(
+        arms,
+        ["besd/linear", "besd/auto", "random/linear", "random/auto"]
+    );
+}
+
+#[test]
+fn usage_errors_exit_with_status_2() {
+    for args in [
+        &["--problems", "park"][..],
+        &["--strategies", "tpe"],
+        &["--fidelity-kernels", "cubic"],
+        &["--seeds", "0"],
+        &["--cost-budget", "-3"],
+        &["--cost-budget", "branin=x"],
+        &["--noise", "-1"],
+        &["--jobs", "0"],
+    ] {
+        let o = besd(&[&["bench-optimizer"], args].concat());
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        assert!(String::from_utf8_lossy(&o.stderr).contains("error:"));
+    }
 }

@@ -29,41 +29,52 @@ use crate::space::Strategy;
 /// The fractions of the cost budget at which recommendations are scored.
 pub const FRACTIONS: [f64; 4] = [0.25, 0.5, 0.75, 1.0];
 
-/// What a run optimises with: a strategy and the model's budget feature.
+/// What a run optimises with: a strategy and the engine settings an arm varies.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Arm {
     pub strategy: Strategy,
-    pub fidelity_kernel: FidelityKernel,
+    /// `None`: what a new study gets from the service ([`NEW_STUDY_FIDELITY_KERNEL`]).
+    pub fidelity_kernel: Option<FidelityKernel>,
 }
 
+/// The fidelity kernel of a study created without one (POST /studies).
+pub const NEW_STUDY_FIDELITY_KERNEL: FidelityKernel = FidelityKernel::Auto;
+
 impl Arm {
-    /// The strategy's name, with `/kernel` unless the kernel is the paper's linear one.
+    /// The strategy, with `/kernel` when the arm names a fidelity kernel.
     pub fn name(&self) -> String {
-        let s = strategy_name(self.strategy);
         match self.fidelity_kernel {
-            FidelityKernel::Linear => s.to_string(),
-            FidelityKernel::Power => format!("{s}/power"),
-            FidelityKernel::Auto => format!("{s}/auto"),
+            None => strategy_name(self.strategy).to_string(),
+            Some(k) => format!("{}/{}", strategy_name(self.strategy), kernel_name(k)),
         }
     }
 
-    /// The arms of every strategy with every kernel, except that a kernel other than linear is
-    /// only tried where a model chooses the trials (hyperband and random would repeat linear).
-    pub fn grid(strategies: &[Strategy], kernels: &[FidelityKernel]) -> Vec<Arm> {
-        let models = |s: Strategy| matches!(s, Strategy::Besd | Strategy::Ei | Strategy::Lcb);
-        strategies
-            .iter()
-            .flat_map(|&strategy| {
-                kernels
-                    .iter()
-                    .filter(move |&&k| k == FidelityKernel::Linear || models(strategy))
-                    .map(move |&fidelity_kernel| Arm {
-                        strategy,
-                        fidelity_kernel,
-                    })
-            })
-            .collect()
+    pub fn fidelity_kernel(&self) -> FidelityKernel {
+        self.fidelity_kernel.unwrap_or(NEW_STUDY_FIDELITY_KERNEL)
     }
+}
+
+pub const FIDELITY_KERNELS: [FidelityKernel; 3] = [
+    FidelityKernel::Linear,
+    FidelityKernel::Power,
+    FidelityKernel::Auto,
+];
+
+pub fn kernel_name(k: FidelityKernel) -> &'static str {
+    match k {
+        FidelityKernel::Linear => "linear",
+        FidelityKernel::Power => "power",
+        FidelityKernel::Auto => "auto",
+    }
+}
+
+pub fn parse_kernel(s: &str) -> Result<FidelityKernel, String> {
+    FIDELITY_KERNELS
+        .into_iter()
+        .find(|&k| kernel_name(k) == s)
+        .ok_or_else(|| {
+            format!("unknown fidelity kernel {s:?}: expected one of linear, power, auto")
+        })
 }
 
 pub const STRATEGIES: [Strategy; 5] = [

@@ -7,7 +7,6 @@ use std::time::Instant;
 
 use super::CliError;
 use crate::bench::{self, report, Arm, Config, Problem};
-use crate::gp::fidelity::FidelityKernel;
 
 #[derive(Debug, clap::Args)]
 pub(crate) struct Args {
@@ -17,9 +16,10 @@ pub(crate) struct Args {
     /// Comma-separated strategies among besd, ei, lcb, hyperband, random.
     #[arg(long, default_value = "besd,ei,lcb,hyperband,random")]
     strategies: String,
-    /// Comma-separated fidelity kernels among linear, power, auto, for besd, ei and lcb.
-    #[arg(long, default_value = "linear")]
-    fidelity_kernels: String,
+    /// Comma-separated fidelity kernels among linear, power, auto: every strategy runs with
+    /// each (arms strategy/kernel) [default: a new study's, arms named by the strategy alone].
+    #[arg(long)]
+    fidelity_kernels: Option<String>,
     /// Runs (seeds 0..N) per problem and arm.
     #[arg(long, default_value_t = 5)]
     seeds: u64,
@@ -87,10 +87,13 @@ fn parse_budgets(text: &str, problems: &[Problem]) -> Result<BTreeMap<Problem, f
 pub(crate) fn run(args: Args) -> Result<(), CliError> {
     let problems = parse_list("--problems", &args.problems, |s| s.parse::<Problem>())?;
     let strategies = parse_list("--strategies", &args.strategies, bench::parse_strategy)?;
-    let kernels = parse_list("--fidelity-kernels", &args.fidelity_kernels, |s| {
-        serde_json::from_value::<FidelityKernel>(serde_json::Value::from(s))
-            .map_err(|_| format!("unknown fidelity kernel {s:?} (linear, power, auto)"))
-    })?;
+    let kernels = match &args.fidelity_kernels {
+        Some(text) => parse_list("--fidelity-kernels", text, bench::parse_kernel)?
+            .into_iter()
+            .map(Some)
+            .collect(),
+        None => vec![None],
+    };
     if args.seeds == 0 {
         return Err(CliError::usage("--seeds must be at least 1"));
     }
@@ -111,7 +114,15 @@ pub(crate) fn run(args: Args) -> Result<(), CliError> {
     };
     let config = Config {
         problems,
-        arms: Arm::grid(&strategies, &kernels),
+        arms: strategies
+            .iter()
+            .flat_map(|&strategy| {
+                kernels.iter().map(move |&fidelity_kernel| Arm {
+                    strategy,
+                    fidelity_kernel,
+                })
+            })
+            .collect(),
         seeds: args.seeds,
         budgets,
         noise: args.noise,
