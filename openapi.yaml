@@ -1395,13 +1395,10 @@ components:
           - array
           - 'null'
           items:
-            type: array
-            items:
-              type: number
-              format: double
+            $ref: '#/components/schemas/ThetaIn'
           description: |-
-            Θ′ to use exactly (each θ′ inside the box, evaluated at τ_max); default: the
-            engine's own.
+            Θ′ to use exactly (each θ′ valid for the space, as an array in space order or an
+            object by name, evaluated at τ_max); default: the engine's own.
           maxItems: 10000
           minItems: 1
         points:
@@ -1434,25 +1431,21 @@ components:
             format: double
           description: GiS(z) / cost(τ).
     BestObservedView:
-      type: object
-      description: The best observation, at τ_max when there is one there.
-      required:
-      - theta
-      - tau
-      - y
-      properties:
-        tau:
-          type: integer
-          format: int64
-          minimum: 0
-        theta:
-          type: array
-          items:
+      allOf:
+      - $ref: '#/components/schemas/ThetaView'
+      - type: object
+        required:
+        - tau
+        - y
+        properties:
+          tau:
+            type: integer
+            format: int64
+            minimum: 0
+          y:
             type: number
             format: double
-        y:
-          type: number
-          format: double
+      description: The best observation, at τ_max when there is one there.
     BudgetCost:
       type: object
       description: What one budget has cost so far.
@@ -1542,7 +1535,9 @@ components:
           type: array
           items:
             $ref: '#/components/schemas/Param'
-          description: 1 to 1000 parameters with distinct names.
+          description: |-
+            1 to 1000 parameters with distinct names: floats, ints (each optionally on a log
+            scale) and categories.
           maxItems: 1000
           minItems: 1
         strategy:
@@ -1559,9 +1554,17 @@ components:
       description: 'POST /trials: a trial the user chose; the next /suggest hands it out first.'
       required:
       - study
-      - theta
       - tau
       properties:
+        params:
+          type:
+          - object
+          - 'null'
+          description: θ keyed by parameter name (or give `theta`).
+          additionalProperties:
+            $ref: '#/components/schemas/ParamValue'
+          propertyNames:
+            type: string
         study:
           type: string
           pattern: ^[A-Za-z0-9._-]{1,64}$
@@ -1570,10 +1573,14 @@ components:
           format: int64
           minimum: 0
         theta:
-          type: array
+          type:
+          - array
+          - 'null'
           items:
-            type: number
-            format: double
+            $ref: '#/components/schemas/ParamValue'
+          description: |-
+            In space order: numbers, integers for int parameters, strings for categories (or give
+            `params`).
       additionalProperties: false
     ErrorBody:
       type: object
@@ -1691,43 +1698,39 @@ components:
           items:
             $ref: '#/components/schemas/ObservationView'
     ObservationView:
-      type: object
-      required:
-      - id
-      - theta
-      - tau
-      - y
-      - created_at
-      properties:
-        created_at:
-          type: string
-          description: RFC 3339.
-        id:
-          type: integer
-          format: int64
-        tau:
-          type: integer
-          format: int64
-          minimum: 0
-        theta:
-          type: array
-          items:
+      allOf:
+      - $ref: '#/components/schemas/ThetaView'
+      - type: object
+        required:
+        - id
+        - tau
+        - y
+        - created_at
+        properties:
+          created_at:
+            type: string
+            description: RFC 3339.
+          id:
+            type: integer
+            format: int64
+          tau:
+            type: integer
+            format: int64
+            minimum: 0
+          trial:
+            type:
+            - integer
+            - 'null'
+            format: int64
+            description: The trial it answers; null for an import.
+          y:
             type: number
             format: double
-        trial:
-          type:
-          - integer
-          - 'null'
-          format: int64
-          description: The trial it answers; null for an import.
-        y:
-          type: number
-          format: double
-        y_var:
-          type:
-          - number
-          - 'null'
-          format: double
+          y_var:
+            type:
+            - number
+            - 'null'
+            format: double
     ObserveRequest:
       type: object
       description: |-
@@ -1737,6 +1740,15 @@ components:
       required:
       - study
       properties:
+        params:
+          type:
+          - object
+          - 'null'
+          description: An import's θ keyed by parameter name (or give `theta`).
+          additionalProperties:
+            $ref: '#/components/schemas/ParamValue'
+          propertyNames:
+            type: string
         results:
           type:
           - array
@@ -1758,8 +1770,10 @@ components:
           - array
           - 'null'
           items:
-            type: number
-            format: double
+            $ref: '#/components/schemas/ParamValue'
+          description: |-
+            An import's θ in space order: numbers, integers for int parameters, strings for
+            categories (or give `params`).
         trial:
           type:
           - integer
@@ -1798,43 +1812,97 @@ components:
           description: The ids of the observations this post stands for.
     Param:
       type: object
-      description: 'One coordinate of the box Θ: a closed interval [low, high].'
+      description: |-
+        One parameter of Θ: `{"name", "type"?: "float", "low", "high", "scale"?}`, the same with
+        `"type": "int"` (integer bounds), or `{"name", "type": "categorical", "choices": [..]}`.
+        Without `type` a parameter is a float on a linear scale, as before parameter types existed.
       required:
       - name
-      - low
-      - high
       properties:
+        choices:
+          type:
+          - array
+          - 'null'
+          items:
+            type: string
+          description: |-
+            Categorical only (required there): 1 to 64 distinct non-empty strings of at most 200
+            characters. A choice travels as its string; the engine holds its index.
+          maxItems: 64
+          minItems: 1
         high:
-          type: number
+          type:
+          - number
+          - 'null'
           format: double
           maximum: 1e100
           minimum: -1e100
         low:
-          type: number
+          type:
+          - number
+          - 'null'
           format: double
-          description: Bounds lie within ±1e100 and high − low ≥ 1e-100.
+          description: |-
+            Float and int only (required there): within ±1e100 and high − low ≥ 1e-100; integers
+            within ±2^53 for int; > 0 on a log scale.
           maximum: 1e100
           minimum: -1e100
         name:
           type: string
           minLength: 1
+        scale:
+          $ref: '#/components/schemas/Scale'
+          description: |-
+            Float and int only: `linear` (the default) or `log` (needs low > 0 and
+            ln(high / low) ≥ 1e-9).
+        type:
+          $ref: '#/components/schemas/ParamType'
+          description: '`float` (the default), `int` or `categorical`.'
       additionalProperties: false
+    ParamType:
+      type: string
+      description: What kind of values a parameter takes.
+      enum:
+      - float
+      - int
+      - categorical
+    ParamValue:
+      oneOf:
+      - type: integer
+        format: int64
+      - type: number
+        format: double
+      - type: string
+      description: |-
+        One coordinate of θ on the wire: an integer (int parameters; accepted for floats too), a
+        number (float; an int also accepts a whole number such as 3.0) or a string (one of a
+        categorical parameter's choices).
     PointIn:
       type: object
-      description: A point (θ, τ) of the study.
+      description: A point (θ, τ) of the study, θ given as `theta` or as `params` (exactly one).
       required:
-      - theta
       - tau
       properties:
+        params:
+          type:
+          - object
+          - 'null'
+          description: θ keyed by parameter name.
+          additionalProperties:
+            $ref: '#/components/schemas/ParamValue'
+          propertyNames:
+            type: string
         tau:
           type: integer
           format: int64
           minimum: 0
         theta:
-          type: array
+          type:
+          - array
+          - 'null'
           items:
-            type: number
-            format: double
+            $ref: '#/components/schemas/ParamValue'
+          description: 'In space order: numbers, integers for int parameters, strings for categories.'
       additionalProperties: false
     PredictRequest:
       type: object
@@ -1872,55 +1940,53 @@ components:
             format: double
           description: Posterior variance of f at each point.
     RecommendationView:
-      type: object
-      required:
-      - theta
-      - mean
-      - tau
-      - n
-      - cumulative_cost
-      properties:
-        best_gain_per_cost:
-          type:
-          - number
-          - 'null'
-          format: double
-          description: |-
-            The largest gain in score per unit cost one more experiment can bring (besd): a
-            stopping signal. Null for the other strategies.
-        best_observed:
-          oneOf:
-          - type: 'null'
-          - $ref: '#/components/schemas/BestObservedView'
-        cumulative_cost:
-          type: number
-          format: double
-          description: Total cost spent so far.
-        mean:
-          type: number
-          format: double
-          description: Posterior mean of f(θ*, τ_max) (the observed mean for hyperband and random).
-        n:
-          type: integer
-          description: Observations in the model.
-          minimum: 0
-        std:
-          type:
-          - number
-          - 'null'
-          format: double
-          description: Posterior standard deviation there; null for hyperband and random.
-        tau:
-          type: integer
-          format: int64
-          description: τ_max.
-          minimum: 0
-        theta:
-          type: array
-          items:
+      allOf:
+      - $ref: '#/components/schemas/ThetaView'
+        description: |-
+          θ* = argmax (argmin when minimising) of the posterior mean at τ_max, always a valid
+          value of every parameter.
+      - type: object
+        required:
+        - mean
+        - tau
+        - n
+        - cumulative_cost
+        properties:
+          best_gain_per_cost:
+            type:
+            - number
+            - 'null'
+            format: double
+            description: |-
+              The largest gain in score per unit cost one more experiment can bring (besd): a
+              stopping signal. Null for the other strategies.
+          best_observed:
+            oneOf:
+            - type: 'null'
+            - $ref: '#/components/schemas/BestObservedView'
+          cumulative_cost:
             type: number
             format: double
-          description: θ* = argmax (argmin when minimising) of the posterior mean at τ_max.
+            description: Total cost spent so far.
+          mean:
+            type: number
+            format: double
+            description: Posterior mean of f(θ*, τ_max) (the observed mean for hyperband and random).
+          n:
+            type: integer
+            description: Observations in the model.
+            minimum: 0
+          std:
+            type:
+            - number
+            - 'null'
+            format: double
+            description: Posterior standard deviation there; null for hyperband and random.
+          tau:
+            type: integer
+            format: int64
+            description: τ_max.
+            minimum: 0
     ResultItem:
       type: object
       description: The score reached at one budget.
@@ -1944,6 +2010,14 @@ components:
           format: double
           minimum: 0
       additionalProperties: false
+    Scale:
+      type: string
+      description: |-
+        How a numeric parameter is spread: `log` means the model and the space-filling designs work
+        in ln θ (for values spanning decades); it needs low > 0.
+      enum:
+      - linear
+      - log
     SignIn:
       type: object
       required:
@@ -2110,38 +2184,34 @@ components:
           items:
             $ref: '#/components/schemas/SuggestedTrial'
     SuggestedTrial:
-      type: object
-      description: 'A trial to run: θ for budget τ, until the lease expires (heartbeat to extend it).'
-      required:
-      - trial
-      - theta
-      - tau
-      - lease_expires_at
-      - phase
-      properties:
-        acquisition:
-          type:
-          - number
-          - 'null'
-          format: double
-          description: The acquisition value of the trial (gain per cost for besd); absent when none.
-        lease_expires_at:
-          type: string
-          description: RFC 3339.
-        phase:
-          $ref: '#/components/schemas/TrialPhase'
-        tau:
-          type: integer
-          format: int64
-          minimum: 0
-        theta:
-          type: array
-          items:
-            type: number
+      allOf:
+      - $ref: '#/components/schemas/ThetaView'
+      - type: object
+        required:
+        - trial
+        - tau
+        - lease_expires_at
+        - phase
+        properties:
+          acquisition:
+            type:
+            - number
+            - 'null'
             format: double
-        trial:
-          type: integer
-          format: int64
+            description: The acquisition value of the trial (gain per cost for besd); absent when none.
+          lease_expires_at:
+            type: string
+            description: RFC 3339.
+          phase:
+            $ref: '#/components/schemas/TrialPhase'
+          tau:
+            type: integer
+            format: int64
+            minimum: 0
+          trial:
+            type: integer
+            format: int64
+      description: 'A trial to run: θ for budget τ, until the lease expires (heartbeat to extend it).'
     Task:
       type: string
       description: |-
@@ -2152,6 +2222,36 @@ components:
       - gw20
       - key
       - mc
+    ThetaIn:
+      oneOf:
+      - type: array
+        items:
+          $ref: '#/components/schemas/ParamValue'
+      - type: object
+        additionalProperties:
+          $ref: '#/components/schemas/ParamValue'
+        propertyNames:
+          type: string
+      description: 'One θ of a list (a discretization): the array in space order or the object by name.'
+    ThetaView:
+      type: object
+      description: θ as an answer gives it.
+      required:
+      - theta
+      - params
+      properties:
+        params:
+          type: object
+          description: The same values keyed by parameter name.
+          additionalProperties:
+            $ref: '#/components/schemas/ParamValue'
+          propertyNames:
+            type: string
+        theta:
+          type: array
+          items:
+            $ref: '#/components/schemas/ParamValue'
+          description: 'In space order: a number for a float, an integer for an int, a string for a category.'
     TrialCounts:
       type: object
       description: Trials by state.
@@ -2223,62 +2323,58 @@ components:
           - 'null'
           format: double
     TrialView:
-      type: object
-      required:
-      - trial
-      - study
-      - theta
-      - tau
-      - state
-      - phase
-      - created_at
-      - updated_at
-      - results
-      properties:
-        acquisition:
-          type:
-          - number
-          - 'null'
-          format: double
-        created_at:
-          type: string
-        lease_expires_at:
-          type:
-          - string
-          - 'null'
-          description: RFC 3339; null unless handed out and not finished.
-        phase:
-          $ref: '#/components/schemas/TrialPhase'
-        reason:
-          type:
-          - string
-          - 'null'
-        results:
-          type: array
-          items:
-            $ref: '#/components/schemas/TrialResult'
-        state:
-          $ref: '#/components/schemas/StateName'
-        study:
-          type: string
-        tau:
-          type: integer
-          format: int64
-          minimum: 0
-        theta:
-          type: array
-          items:
-            type: number
+      allOf:
+      - $ref: '#/components/schemas/ThetaView'
+      - type: object
+        required:
+        - trial
+        - study
+        - tau
+        - state
+        - phase
+        - created_at
+        - updated_at
+        - results
+        properties:
+          acquisition:
+            type:
+            - number
+            - 'null'
             format: double
-        trial:
-          type: integer
-          format: int64
-        updated_at:
-          type: string
-        worker:
-          type:
-          - string
-          - 'null'
+          created_at:
+            type: string
+          lease_expires_at:
+            type:
+            - string
+            - 'null'
+            description: RFC 3339; null unless handed out and not finished.
+          phase:
+            $ref: '#/components/schemas/TrialPhase'
+          reason:
+            type:
+            - string
+            - 'null'
+          results:
+            type: array
+            items:
+              $ref: '#/components/schemas/TrialResult'
+          state:
+            $ref: '#/components/schemas/StateName'
+          study:
+            type: string
+          tau:
+            type: integer
+            format: int64
+            minimum: 0
+          trial:
+            type: integer
+            format: int64
+          updated_at:
+            type: string
+          worker:
+            type:
+            - string
+            - 'null'
   securitySchemes:
     bearer:
       type: http

@@ -21,11 +21,7 @@ const BUDGETS: [u64; 3] = [200, 600, 1000];
 
 fn main() {
     let params = (0..D)
-        .map(|j| Param {
-            name: format!("x{j}"),
-            low: 0.0,
-            high: 9.0,
-        })
+        .map(|j| Param::float(&format!("x{j}"), 0.0, 9.0))
         .collect();
     let space = Space::new(params, BUDGETS.to_vec(), None).expect("a valid space");
     let spec = StudySpec::new(space, Goal::Minimize, Strategy::Besd, 10, 1, true).expect("spec");

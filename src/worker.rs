@@ -156,10 +156,17 @@ fn study_info(view: &Value, config: &WorkerConfig) -> Result<StudyInfo, WorkerEr
         let (Some(low), Some(high)) = (low, high) else {
             return Err(WorkerError::Answer(WHAT, "space"));
         };
-        if low < q.low || high > q.high {
+        let typed = p.get("type").is_some_and(|t| t != "float") || p.get("scale").is_some();
+        if typed {
+            return Err(mismatch(
+                "the task's parameters are linear floats".to_string(),
+            ));
+        }
+        if low < q.lo() || high > q.hi() {
             return Err(mismatch(format!(
                 "parameter [{low}, {high}] leaves the task's [{}, {}]",
-                q.low, q.high
+                q.lo(),
+                q.hi()
             )));
         }
     }
@@ -197,8 +204,20 @@ pub(crate) fn read_study(view: &Value) -> Result<StudyInfo, WorkerError> {
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Handed {
     pub(crate) id: i64,
-    pub(crate) theta: Vec<f64>,
+    /// The user's values: numbers, or strings for categorical parameters.
+    pub(crate) theta: Vec<Value>,
     pub(crate) tau: u64,
+}
+
+impl Handed {
+    /// θ as numbers, for the simulated tasks (whose parameters are floats).
+    fn numbers(&self) -> Result<Vec<f64>, WorkerError> {
+        self.theta
+            .iter()
+            .map(Value::as_f64)
+            .collect::<Option<Vec<f64>>>()
+            .ok_or(WorkerError::Answer("POST /suggest", "theta"))
+    }
 }
 
 pub(crate) fn handed(answer: &Value) -> Result<Handed, WorkerError> {
@@ -210,7 +229,8 @@ pub(crate) fn handed(answer: &Value) -> Result<Handed, WorkerError> {
             .ok_or(WorkerError::Answer(WHAT, "trial"))?,
         theta: t["theta"]
             .as_array()
-            .and_then(|a| a.iter().map(Value::as_f64).collect())
+            .filter(|a| a.iter().all(|v| v.is_number() || v.is_string()))
+            .cloned()
             .ok_or(WorkerError::Answer(WHAT, "theta"))?,
         tau: t["tau"].as_u64().ok_or(WorkerError::Answer(WHAT, "tau"))?,
     })
@@ -270,7 +290,7 @@ pub async fn run(
         let (tx, rx) = tokio::sync::oneshot::channel();
         let (task, theta, seed) = (
             config.task,
-            trial.theta.clone(),
+            trial.numbers()?,
             trial_seed(config.seed, trial.id),
         );
         let budgets = report.clone();
@@ -446,10 +466,16 @@ mod tests {
             handed(&a).unwrap(),
             Handed {
                 id: 7,
-                theta: vec![1.0, 2.5],
+                theta: vec![json!(1.0), json!(2.5)],
                 tau: 600
             }
         );
+        let mixed = json!({"trials": [{"trial": 8, "theta": [3, "Ni", 0.5], "tau": 1}]});
+        assert_eq!(
+            handed(&mixed).unwrap().theta,
+            vec![json!(3), json!("Ni"), json!(0.5)]
+        );
+        assert!(handed(&mixed).unwrap().numbers().is_err());
         assert!(handed(&json!({"trials": []})).is_err());
     }
 }

@@ -47,11 +47,7 @@ fn regret(strategy: Strategy, seed: u64, best: f64) -> f64 {
 /// Regret of the recommendation after TOTAL_COST, and the mean time of one suggestion.
 fn run(strategy: Strategy, seed: u64, best: f64, settings: Settings) -> (f64, f64) {
     let params = (0..2)
-        .map(|j| Param {
-            name: format!("x{j}"),
-            low: 0.0,
-            high: 1.0,
-        })
+        .map(|j| Param::float(&format!("x{j}"), 0.0, 1.0))
         .collect();
     let space = Space::new(params, BUDGETS.to_vec(), None).unwrap();
     let spec = StudySpec::new(space, Goal::Minimize, strategy, 4, seed, false).unwrap();

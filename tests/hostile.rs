@@ -84,6 +84,13 @@ fn near_valid_body() -> impl Strategy<Value = Value> {
         json!({"reason": "out of memory"}),
         json!({"name": "t", "space": [{"name": "x", "low": 0.0, "high": 1.0}], "budgets": [1, 2],
                "goal": "maximize", "initial_design": 2, "seed": 1, "lease_seconds": 10}),
+        // The mixed study "m": θ as values and as params, in every request that takes θ.
+        json!({"study": "m", "theta": ["Co", 3, 0.01], "tau": 10, "y": 1.0}),
+        json!({"study": "m", "params": {"metal": "Ni", "n": 2, "p": 0.5}, "tau": 10, "y": 1.0}),
+        json!({"study": "m", "theta": ["Fe", 1, 0.001], "tau": 30}),
+        json!({"study": "m", "params": {"metal": "Fe", "n": 4, "p": 1.0}, "tau": 30}),
+        json!({"study": "m", "points": [{"params": {"metal": "Co", "n": 1, "p": 0.1}, "tau": 100}],
+               "discretization": [["Ni", 2, 0.2], {"metal": "Fe", "n": 3, "p": 0.3}]}),
     ];
     let keys = [
         "study",
@@ -107,6 +114,7 @@ fn near_valid_body() -> impl Strategy<Value = Value> {
         "discretization",
         "reason",
         "y_variance",
+        "params",
     ];
     (
         prop::sample::select(templates),
@@ -129,6 +137,47 @@ fn near_valid_body() -> impl Strategy<Value = Value> {
             }
             body
         })
+}
+
+/// A study creation whose parameters carry hostile types, scales, bounds and choices.
+fn hostile_space_body() -> impl Strategy<Value = Value> {
+    let field = prop::sample::select(vec!["type", "scale", "low", "high", "choices", "name"]);
+    let typed = prop_oneof![
+        Just(json!("float")),
+        Just(json!("int")),
+        Just(json!("categorical")),
+        Just(json!("log")),
+        Just(json!("linear")),
+        Just(json!(["a", "a"])),
+        Just(json!(["a", ""])),
+        Just(json!([])),
+        Just(json!(vec!["c"; 65])),
+        hostile_value(),
+    ];
+    prop::collection::vec(
+        prop::collection::vec((field, typed, any::<bool>()), 0..4),
+        1..4,
+    )
+    .prop_map(|params| {
+        let space: Vec<Value> = params
+            .into_iter()
+            .enumerate()
+            .map(|(i, edits)| {
+                let mut p = json!({"name": format!("p{i}"), "type": "int", "low": 1, "high": 8,
+                                   "scale": "log"});
+                let object = p.as_object_mut().unwrap();
+                for (key, value, insert) in edits {
+                    if insert {
+                        object.insert(key.to_string(), value);
+                    } else {
+                        object.remove(key);
+                    }
+                }
+                p
+            })
+            .collect();
+        json!({"name": "h", "space": space, "budgets": [1, 2], "goal": "minimize"})
+    })
 }
 
 /// Bodies no JSON serialiser would write.
@@ -197,6 +246,7 @@ fn path() -> impl Strategy<Value = String> {
     let name = prop_oneof![
         Just("s".to_string()),
         Just("t".to_string()),
+        Just("m".to_string()),
         Just("nope".to_string()),
         Just("..".to_string()),
         Just("%2e%2e".to_string()),
@@ -307,6 +357,7 @@ fn hostile() -> impl Strategy<Value = Hostile> {
     ];
     let body = prop_oneof![
         3 => near_valid_body().prop_map(|v| serde_json::to_vec(&v).unwrap()),
+        1 => hostile_space_body().prop_map(|v| serde_json::to_vec(&v).unwrap()),
         2 => raw_body(),
         1 => hostile_value().prop_map(|v| serde_json::to_vec(&v).unwrap()),
         1 => Just(Vec::new()),
@@ -364,8 +415,30 @@ async fn call(router: &Router, method: &str, uri: &str, body: Value) -> (StatusC
     )
 }
 
-/// Study "s" with a model (five imports) and a pending trial; study "t" empty.
+/// Study "s" with a model (five imports) and a pending trial; study "t" empty; study "m" of
+/// mixed parameter types with a model and a pending trial.
 async fn fixtures(router: &Router) {
+    let mixed = json!({
+        "name": "m",
+        "space": [{"name": "metal", "type": "categorical", "choices": ["Fe", "Co", "Ni"]},
+                  {"name": "n", "type": "int", "low": 1, "high": 4},
+                  {"name": "p", "low": 0.001, "high": 1.0, "scale": "log"}],
+        "budgets": [10, 30, 100],
+        "goal": "minimize",
+        "initial_design": 3,
+    });
+    let (status, answer) = call(router, "POST", "/studies", mixed).await;
+    assert!(status.is_success(), "{answer}");
+    if status == StatusCode::CREATED {
+        for (i, metal) in ["Fe", "Co", "Ni", "Co", "Fe"].iter().enumerate() {
+            let theta = json!([metal, 1 + i % 4, 0.001 * 5f64.powi(i as i32)]);
+            let body = json!({"study": "m", "theta": theta, "tau": 10, "y": i as f64});
+            let (status, answer) = call(router, "POST", "/observe", body).await;
+            assert_eq!(status, StatusCode::OK, "{answer}");
+        }
+        let (status, answer) = call(router, "POST", "/suggest", json!({"study": "m"})).await;
+        assert_eq!(status, StatusCode::OK, "{answer}");
+    }
     let study = json!({
         "name": "s",
         "space": [{"name": "x", "low": 0.0, "high": 1.0}, {"name": "y", "low": 0.0, "high": 1.0}],

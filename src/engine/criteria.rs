@@ -113,7 +113,8 @@ impl Criterion for Lcb<'_> {
 }
 
 impl Engine {
-    /// The best (θ, τ) by `acquisition` on `post`, and its value as reported to the user.
+    /// The best (θ, τ) by `acquisition` on `post`, and its value as reported to the user. The
+    /// search runs in the model's coordinates over snapped candidates; θ comes back decoded.
     pub(super) fn best_by(
         &self,
         acquisition: Acquisition,
@@ -122,6 +123,8 @@ impl Engine {
         rng: &mut Xoshiro256PlusPlus,
     ) -> (Vec<f64>, u64, f64) {
         let (lo, hi) = self.bounds();
+        let discrete = self.spec.space.model_discrete();
+        let sp = &self.spec.space;
         let starts = self.settings.starts;
         let sign = self.spec.goal.sign();
         let tau_max = self.spec.space.tau_max();
@@ -136,9 +139,10 @@ impl Engine {
                     budgets,
                 };
                 let cands = latin_hypercube(self.screen_count(post.n()), &lo, &hi, rng);
-                let best = maximise(&criterion, &cands, starts, &lo, &hi);
+                let cands = sp.candidates(cands);
+                let best = maximise(&criterion, &cands, starts, &lo, &hi, &discrete);
                 let tau = criterion.budgets[best.arm].tau as u64;
-                (best.theta, tau, best.value)
+                (sp.decode(&best.theta), tau, best.value)
             }
             Acquisition::Ei => {
                 let observed = observed_thetas(post);
@@ -149,10 +153,10 @@ impl Engine {
                     sign,
                     best,
                 };
-                let mut cands = latin_hypercube(self.settings.screen, &lo, &hi, rng);
+                let mut cands = sp.candidates(latin_hypercube(self.settings.screen, &lo, &hi, rng));
                 cands.extend(observed);
-                let best = maximise(&criterion, &cands, starts, &lo, &hi);
-                (best.theta, tau_max, best.value)
+                let best = maximise(&criterion, &cands, starts, &lo, &hi, &discrete);
+                (sp.decode(&best.theta), tau_max, best.value)
             }
             Acquisition::Lcb => {
                 let criterion = Lcb {
@@ -160,11 +164,11 @@ impl Engine {
                     tau_max: tm,
                     sign,
                 };
-                let mut cands = latin_hypercube(self.settings.screen, &lo, &hi, rng);
+                let mut cands = sp.candidates(latin_hypercube(self.settings.screen, &lo, &hi, rng));
                 cands.extend(observed_thetas(post));
-                let best = maximise(&criterion, &cands, starts, &lo, &hi);
+                let best = maximise(&criterion, &cands, starts, &lo, &hi, &discrete);
                 // Reported in the user's frame: μ − κσ (minimise) or μ + κσ (maximise).
-                (best.theta, tau_max, sign * best.value)
+                (sp.decode(&best.theta), tau_max, sign * best.value)
             }
         }
     }
@@ -178,8 +182,9 @@ impl Engine {
         discretization: Option<&[Vec<f64>]>,
     ) -> Result<(Vec<f64>, Vec<f64>), EngineError> {
         let post = &model.post;
+        let sp = &self.spec.space;
         let (prime, own) = match discretization {
-            Some(ds) => (ds.to_vec(), false),
+            Some(ds) => (ds.iter().map(|t| sp.encode(t)).collect(), false),
             None => {
                 let mut rng = engine_stream(
                     Purpose::Acquisition,
@@ -195,7 +200,7 @@ impl Engine {
         let mut per_cost = Vec::with_capacity(points.len());
         for (theta, tau) in points {
             let b = self.spec.space.budget_index(*tau)?;
-            let g = besd.gis_all(theta, &mut kg)[b];
+            let g = besd.gis_all(&sp.encode(theta), &mut kg)[b];
             gis.push(g);
             per_cost.push(g / budgets[b].cost);
         }
@@ -223,7 +228,11 @@ impl Engine {
         let sign = self.spec.goal.sign();
         let tm = self.spec.space.tau_max() as f64;
         let l = self.settings.theta_prime;
-        let mut pool: Vec<(f64, Vec<f64>)> = latin_hypercube(2 * l, &lo, &hi, rng)
+        let pool = self
+            .spec
+            .space
+            .candidates(latin_hypercube(2 * l, &lo, &hi, rng));
+        let mut pool: Vec<(f64, Vec<f64>)> = pool
             .into_iter()
             .map(|t| (sign * post.mean(&t, tm), t))
             .collect();

@@ -26,8 +26,9 @@ impl Engine {
 
     /// Kriging believer: y = the current posterior mean, with the trial's noise λ + v̄(τ).
     pub(super) fn add_fantasy(&self, post: &mut Posterior, model: &Model, theta: &[f64], tau: u64) {
-        let y = post.mean(theta, tau as f64);
-        post.append(theta, tau as f64, y, self.trial_noise(model, tau));
+        let z = self.spec.space.encode(theta);
+        let y = post.mean(&z, tau as f64);
+        post.append(&z, tau as f64, y, self.trial_noise(model, tau));
     }
 
     /// λ + v̄(τ): the noise of an experiment not yet run.

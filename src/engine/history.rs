@@ -43,7 +43,7 @@ impl Engine {
         let mut d = FitData::default();
         for &i in idx {
             let o = &self.obs[i];
-            d.thetas.push(o.theta.clone());
+            d.thetas.push(self.spec.space.encode(&o.theta));
             d.taus.push(o.tau as f64);
             d.y.push(o.y);
             d.v.push(o.y_var.unwrap_or(0.0));

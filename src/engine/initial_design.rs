@@ -62,5 +62,6 @@ pub(super) fn next_init_index(trials: &[Trial]) -> usize {
 /// Point `k` of the initial space-filling design.
 fn design_point(spec: &StudySpec, k: usize) -> Vec<f64> {
     let sp = &spec.space;
-    SpaceFilling::new(&sp.lows(), &sp.highs(), spec.initial_design, spec.seed).point(k)
+    let (lo, hi) = sp.model_bounds();
+    sp.decode(&SpaceFilling::new(&lo, &hi, spec.initial_design, spec.seed).point(k))
 }

@@ -277,7 +277,11 @@ impl Engine {
         let model = self.model_now()?;
         Ok(points
             .iter()
-            .map(|(theta, tau)| model.post.mean_var(theta, *tau as f64))
+            .map(|(theta, tau)| {
+                model
+                    .post
+                    .mean_var(&self.spec.space.encode(theta), *tau as f64)
+            })
             .unzip())
     }
 
@@ -287,7 +291,7 @@ impl Engine {
         let model = self.model_now()?;
         Ok(points
             .iter()
-            .map(|(theta, tau)| model.post.mean(theta, *tau as f64))
+            .map(|(theta, tau)| model.post.mean(&self.spec.space.encode(theta), *tau as f64))
             .collect())
     }
 
@@ -327,8 +331,9 @@ impl Engine {
         Behaviour::of(self.spec.strategy)
     }
 
+    /// The box the searches work in: the model's coordinates (θ itself for linear floats).
     fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
-        (self.spec.space.lows(), self.spec.space.highs())
+        self.spec.space.model_bounds()
     }
 
     fn check_points(&self, points: &[(Vec<f64>, u64)]) -> Result<(), EngineError> {
@@ -348,5 +353,7 @@ impl Engine {
     }
 }
 
+#[cfg(test)]
+mod mixed_tests;
 #[cfg(test)]
 mod tests;

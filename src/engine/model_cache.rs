@@ -136,7 +136,7 @@ impl Engine {
             model.post.extend(idx[model.included..].iter().map(|&i| {
                 let o = &obs[i];
                 (
-                    o.theta.clone(),
+                    self.spec.space.encode(&o.theta),
                     o.tau as f64,
                     o.y,
                     lambda + o.y_var.unwrap_or(0.0),
@@ -177,8 +177,8 @@ impl Engine {
         fit
     }
 
-    /// The parameters' ranges, which scale the length-scale priors.
+    /// The ranges of the model's coordinates, which scale the length-scale priors.
     fn widths(&self) -> Vec<f64> {
-        self.spec.space.params().iter().map(|p| p.width()).collect()
+        self.spec.space.model_widths()
     }
 }

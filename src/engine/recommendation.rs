@@ -45,10 +45,10 @@ impl Engine {
                 let model = self.model_now()?;
                 let mut rng =
                     engine_stream(Purpose::Recommend, &[self.spec.seed, self.obs.len() as u64]);
-                let theta = self.recommended_theta(&model.post, &mut rng);
-                let (mean, var) = model.post.mean_var(&theta, tau_max);
+                let z = self.recommended_theta(&model.post, &mut rng);
+                let (mean, var) = model.post.mean_var(&z, tau_max);
                 Ok(RecommendedDesign {
-                    theta,
+                    theta: self.spec.space.decode(&z),
                     mean,
                     std: Some(var.sqrt()),
                     n: model.post.n(),
@@ -58,7 +58,8 @@ impl Engine {
                 let b = self.best_observed().expect("observations exist");
                 Ok(match self.model_now() {
                     Ok(m) => {
-                        let (mean, var) = m.post.mean_var(&b.theta, tau_max);
+                        let z = self.spec.space.encode(&b.theta);
+                        let (mean, var) = m.post.mean_var(&z, tau_max);
                         RecommendedDesign {
                             theta: b.theta,
                             mean,
@@ -109,7 +110,8 @@ impl Engine {
         Ok(g)
     }
 
-    /// argmax of sign·μ(θ, τ_max) over Θ by multi-start, starting from the observed θs too.
+    /// argmax of sign·μ(θ, τ_max) over Θ by multi-start, starting from the observed θs too, in
+    /// the model's coordinates (decode it for θ).
     pub(super) fn recommended_theta(
         &self,
         post: &Posterior,
@@ -122,16 +124,21 @@ impl Engine {
             starts: self.settings.starts,
         };
         let tm = self.spec.space.tau_max() as f64;
-        best_mean(
-            post,
-            tm,
-            self.spec.goal.sign(),
-            &lo,
-            &hi,
-            &extra,
-            effort,
-            rng,
-        )
-        .0
+        let sign = self.spec.goal.sign();
+        let z = best_mean(post, tm, sign, &lo, &hi, &extra, effort, rng).0;
+        if self.spec.space.is_continuous() {
+            return z;
+        }
+        // The peak of a mixed space's mean moved to valid values, or an observed θ (valid
+        // already) where that is better: θ* is always a design the user can run.
+        std::iter::once(self.spec.space.snap(&z))
+            .chain(extra)
+            .map(|z| (sign * post.mean(&z, tm), z))
+            .fold(None, |best: Option<(f64, Vec<f64>)>, c| match best {
+                Some(b) if b.0 >= c.0 => Some(b),
+                _ => Some(c),
+            })
+            .expect("one candidate at least")
+            .1
     }
 }

@@ -21,23 +21,32 @@ impl Engine {
                     .map(|o| sign * o.y)
             })
             .collect();
+        // Hyperband draws and promotes configurations in the model's coordinates.
+        let zs: Vec<Vec<f64>> = trials.iter().map(|t| sp.encode(&t.theta)).collect();
         let hb_trials: Vec<HbTrial> = trials
             .iter()
             .zip(&scores)
-            .filter_map(|(t, &score)| {
+            .zip(&zs)
+            .filter_map(|((t, &score), z)| {
                 Some(HbTrial {
                     tag: t.tag.as_deref()?,
-                    theta: &t.theta,
+                    theta: z,
                     score,
                     finished: !t.state.is_to_come(),
                 })
             })
             .collect();
-        let hb = Hyperband::new(&sp.lows(), &sp.highs(), sp.budgets().len(), self.spec.seed);
+        let (lo, hi) = sp.model_bounds();
+        let hb = Hyperband::new(&lo, &hi, sp.budgets().len(), self.spec.seed);
         hb.next(&hb_trials, count)
             .into_iter()
             .map(|s| Suggestion {
-                theta: s.theta,
+                // A promoted configuration keeps its trial's θ exactly (exp ∘ ln may move
+                // a log-scale value by an ulp).
+                theta: zs
+                    .iter()
+                    .position(|z| *z == s.theta)
+                    .map_or_else(|| sp.decode(&s.theta), |i| trials[i].theta.clone()),
                 tau: sp.budgets()[s.budget_index],
                 phase: Phase::Model,
                 acquisition: None,
@@ -49,16 +58,12 @@ impl Engine {
     /// Random search: the next points of its own space-filling sequence, at τ_max.
     pub(super) fn suggest_random(&self, count: usize, trials: &[Trial]) -> Vec<Suggestion> {
         let sp = &self.spec.space;
-        let rs = RandomSearch::new(
-            &sp.lows(),
-            &sp.highs(),
-            self.spec.initial_design,
-            self.spec.seed,
-        );
+        let (lo, hi) = sp.model_bounds();
+        let rs = RandomSearch::new(&lo, &hi, self.spec.initial_design, self.spec.seed);
         rs.next(trials.iter().filter_map(|t| t.tag.as_deref()), count)
             .into_iter()
-            .map(|(theta, tag)| Suggestion {
-                theta,
+            .map(|(z, tag)| Suggestion {
+                theta: sp.decode(&z),
                 tau: sp.tau_max(),
                 phase: Phase::Model,
                 acquisition: None,

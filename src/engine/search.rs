@@ -43,13 +43,15 @@ pub(super) struct Best {
 /// Maximises `criterion` over the box [lo, hi]: every candidate screened at every arm, the best
 /// `starts` pairs refined, each from its own start (in parallel). Ties go to the earlier
 /// candidate and arm, so the answer is a function of the inputs alone. With no usable candidate
-/// it answers the first one at arm 0 with value 0.
+/// it answers the first one at arm 0 with value 0. Coordinates marked `discrete` (integers,
+/// categories: candidates come snapped) keep their start's value while a start is refined.
 pub(super) fn maximise<C: Criterion>(
     criterion: &C,
     candidates: &[Vec<f64>],
     starts: usize,
     lo: &[f64],
     hi: &[f64],
+    discrete: &[bool],
 ) -> Best {
     let scores: Vec<Vec<f64>> = candidates
         .par_chunks(SCREEN_BATCH)
@@ -81,14 +83,15 @@ pub(super) fn maximise<C: Criterion>(
         .par_iter()
         .filter_map(|&&(_, i, arm)| {
             let mut scratch = criterion.scratch();
+            let (lo, hi) = pinned(&candidates[i], lo, hi, discrete);
             minimize(
                 |x| {
                     let (v, g) = criterion.value_grad(x, arm, &mut scratch);
                     (-v, g.into_iter().map(|d| -d).collect())
                 },
                 std::slice::from_ref(&candidates[i]),
-                lo,
-                hi,
+                &lo,
+                &hi,
                 settings,
             )
             .map(|m| Best {
@@ -109,4 +112,14 @@ pub(super) fn maximise<C: Criterion>(
         }
     }
     best
+}
+
+/// The box of one refinement: the discrete coordinates of `start` fixed, the rest free.
+fn pinned(start: &[f64], lo: &[f64], hi: &[f64], discrete: &[bool]) -> (Vec<f64>, Vec<f64>) {
+    let fix = |bound: &[f64]| -> Vec<f64> {
+        (0..bound.len())
+            .map(|j| if discrete[j] { start[j] } else { bound[j] })
+            .collect()
+    };
+    (fix(lo), fix(hi))
 }

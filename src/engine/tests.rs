@@ -5,11 +5,7 @@ use rand::Rng;
 
 pub(crate) fn spec(strategy: Strategy, checkpoints: bool) -> StudySpec {
     let params = (0..2)
-        .map(|j| Param {
-            name: format!("x{j}"),
-            low: 0.0,
-            high: 1.0 + j as f64,
-        })
+        .map(|j| Param::float(&format!("x{j}"), 0.0, 1.0 + j as f64))
         .collect();
     let space = Space::new(params, vec![10, 30, 100], None).unwrap();
     StudySpec::new(space, Goal::Minimize, strategy, 4, 7, checkpoints).unwrap()

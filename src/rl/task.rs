@@ -85,11 +85,7 @@ impl Task {
     /// Θ with the task's budgets (costs = budgets): two (row, col) subgoals on the grids,
     /// two x-positions on MC.
     pub fn space(self) -> Space {
-        let p = |name: &str, low: f64, high: f64| Param {
-            name: name.into(),
-            low,
-            high,
-        };
+        let p = Param::float;
         let params = match self {
             Task::Gw10 | Task::Key => ["row1", "col1", "row2", "col2"]
                 .iter()

@@ -6,7 +6,8 @@ use time::format_description::well_known::Rfc3339;
 use time::OffsetDateTime;
 
 use super::error::AppError;
-use crate::space::StudySpec;
+use super::theta::parse_either;
+use crate::space::{ParamValue, Params, StudySpec};
 
 /// `[A-Za-z0-9._-]{1,64}`, and neither `.` nor `..`.
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
@@ -34,7 +35,7 @@ impl StudyName {
     }
 }
 
-/// A design point of a study: θ inside the box, τ one of its budgets.
+/// A design point of a study: θ valid for its space (numeric form), τ one of its budgets.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Point {
     pub theta: Vec<f64>,
@@ -42,17 +43,17 @@ pub struct Point {
 }
 
 impl Point {
-    pub fn parse(spec: &StudySpec, theta: Vec<f64>, tau: u64) -> Result<Self, AppError> {
-        spec.space.check_theta(&theta)?;
+    /// θ from `theta` or `params` (exactly one), and τ.
+    pub fn parse(
+        spec: &StudySpec,
+        theta: Option<Vec<ParamValue>>,
+        params: Option<Params>,
+        tau: u64,
+    ) -> Result<Self, AppError> {
+        let theta = parse_either(&spec.space, theta, params)?;
         spec.space.budget_index(tau)?;
         Ok(Point { theta, tau })
     }
-}
-
-/// θ inside the box (a point of a discretization Θ′).
-pub fn parse_theta(spec: &StudySpec, theta: Vec<f64>) -> Result<Vec<f64>, AppError> {
-    spec.space.check_theta(&theta)?;
-    Ok(theta)
 }
 
 /// Scores are finite and |y| ≤ 1e12; variances finite and ≥ 0.

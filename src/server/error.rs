@@ -102,9 +102,13 @@ impl From<ServiceError> for AppError {
 impl From<SpecError> for AppError {
     fn from(error: SpecError) -> Self {
         let code = match error {
-            SpecError::ThetaLength { .. } | SpecError::ThetaOutside { .. } => {
-                ErrorCode::InvalidTheta
-            }
+            SpecError::ThetaLength { .. }
+            | SpecError::ThetaOutside { .. }
+            | SpecError::ThetaNotInteger { .. }
+            | SpecError::UnknownChoice { .. }
+            | SpecError::ThetaType { .. }
+            | SpecError::UnknownParam(_)
+            | SpecError::MissingParam(_) => ErrorCode::InvalidTheta,
             SpecError::UnknownBudget(..) => ErrorCode::InvalidTau,
             _ => ErrorCode::InvalidSpec,
         };

@@ -17,6 +17,7 @@ mod request_id;
 mod serve;
 mod studies;
 mod suggest;
+mod theta;
 mod trials;
 
 use std::future::Future;

@@ -8,13 +8,15 @@ use axum::{Json, Router};
 use serde::{Deserialize, Serialize};
 use utoipa::{IntoParams, ToSchema};
 
-use super::domain::{parse_theta, rfc3339, Point};
+use super::domain::{rfc3339, Point};
 use super::error::{AppError, ErrorBody};
 use super::extract::{JsonBody, Path, Query};
 use super::studies::study_in_body;
+use super::theta::{ThetaIn, ThetaView};
 use super::App;
 use crate::engine::ModelSnapshot;
 use crate::service::Study;
+use crate::space::{ParamValue, Params};
 
 pub fn router() -> Router<App> {
     Router::new()
@@ -38,15 +40,18 @@ pub struct RecommendationQuery {
 /// The best observation, at τ_max when there is one there.
 #[derive(Debug, Serialize, ToSchema)]
 pub struct BestObservedView {
-    pub theta: Vec<f64>,
+    #[serde(flatten)]
+    pub theta: ThetaView,
     pub tau: u64,
     pub y: f64,
 }
 
 #[derive(Debug, Serialize, ToSchema)]
 pub struct RecommendationView {
-    /// θ* = argmax (argmin when minimising) of the posterior mean at τ_max.
-    pub theta: Vec<f64>,
+    /// θ* = argmax (argmin when minimising) of the posterior mean at τ_max, always a valid
+    /// value of every parameter.
+    #[serde(flatten)]
+    pub theta: ThetaView,
     /// Posterior mean of f(θ*, τ_max) (the observed mean for hyperband and random).
     pub mean: f64,
     /// Posterior standard deviation there; null for hyperband and random.
@@ -82,8 +87,9 @@ pub async fn recommendation(
     let study = study_in_body(&app, &query.study).await?;
     let report = app.service.recommend(&study).await?;
     let (rec, cumulative_cost) = (report.recommendation, report.cumulative_cost);
+    let space = &study.spec.space;
     Ok(Json(RecommendationView {
-        theta: rec.theta,
+        theta: ThetaView::new(space, &rec.theta),
         mean: rec.mean,
         std: rec.std,
         tau: rec.tau,
@@ -91,18 +97,22 @@ pub async fn recommendation(
         cumulative_cost,
         best_gain_per_cost: rec.best_gain_per_cost,
         best_observed: rec.best_observed.map(|b| BestObservedView {
-            theta: b.theta,
+            theta: ThetaView::new(space, &b.theta),
             tau: b.tau,
             y: b.y,
         }),
     }))
 }
 
-/// A point (θ, τ) of the study.
+/// A point (θ, τ) of the study, θ given as `theta` or as `params` (exactly one).
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct PointIn {
-    pub theta: Vec<f64>,
+    /// In space order: numbers, integers for int parameters, strings for categories.
+    pub theta: Option<Vec<ParamValue>>,
+    /// θ keyed by parameter name.
+    #[schema(value_type = Option<std::collections::BTreeMap<String, ParamValue>>)]
+    pub params: Option<Params>,
     pub tau: u64,
 }
 
@@ -134,7 +144,7 @@ fn points(study: &Study, points: Vec<PointIn>) -> Result<Vec<(Vec<f64>, u64)>, A
     points
         .into_iter()
         .map(|p| {
-            let p = Point::parse(&study.spec, p.theta, p.tau)?;
+            let p = Point::parse(&study.spec, p.theta, p.params, p.tau)?;
             Ok((p.theta, p.tau))
         })
         .collect()
@@ -173,10 +183,10 @@ pub struct AcquisitionRequest {
     /// Candidates z = (θ, τ), 1 to 10000.
     #[schema(min_items = 1, max_items = 10000)]
     pub points: Vec<PointIn>,
-    /// Θ′ to use exactly (each θ′ inside the box, evaluated at τ_max); default: the
-    /// engine's own.
+    /// Θ′ to use exactly (each θ′ valid for the space, as an array in space order or an
+    /// object by name, evaluated at τ_max); default: the engine's own.
     #[schema(min_items = 1, max_items = 10000)]
-    pub discretization: Option<Vec<Vec<f64>>>,
+    pub discretization: Option<Vec<ThetaIn>>,
 }
 
 #[derive(Debug, Serialize, ToSchema)]
@@ -218,7 +228,7 @@ pub async fn acquisition(
         }
         Some(d) => Some(
             d.into_iter()
-                .map(|theta| parse_theta(&study.spec, theta))
+                .map(|theta| theta.parse(&study.spec.space))
                 .collect::<Result<Vec<_>, _>>()?,
         ),
     };

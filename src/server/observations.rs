@@ -14,7 +14,9 @@ use utoipa::{IntoParams, ToSchema};
 use super::domain::rfc3339;
 use super::error::{AppError, ErrorBody};
 use super::extract::{Path, Query};
+use super::theta::ThetaView;
 use super::App;
+use crate::space::Space;
 use crate::store::ObservationRow;
 
 pub fn router() -> Router<App> {
@@ -48,7 +50,8 @@ pub struct ObservationView {
     pub id: i64,
     /// The trial it answers; null for an import.
     pub trial: Option<i64>,
-    pub theta: Vec<f64>,
+    #[serde(flatten)]
+    pub theta: ThetaView,
     pub tau: u64,
     pub y: f64,
     pub y_var: Option<f64>,
@@ -70,11 +73,12 @@ fn field(text: &str) -> String {
     }
 }
 
-fn csv(params: &[String], rows: &[ObservationRow]) -> String {
+/// One column per parameter, holding the user's values (a category by its name).
+fn csv(space: &Space, rows: &[ObservationRow]) -> String {
     let mut out = String::from("id,trial");
-    for p in params {
+    for p in space.params() {
         out.push(',');
-        out.push_str(&field(p));
+        out.push_str(&field(&p.name));
     }
     out.push_str(",tau,y,y_var,created_at\n");
     for o in rows {
@@ -82,8 +86,8 @@ fn csv(params: &[String], rows: &[ObservationRow]) -> String {
         if let Some(t) = o.trial_id {
             let _ = write!(out, "{t}");
         }
-        for x in &o.theta {
-            let _ = write!(out, ",{x}");
+        for (j, &x) in o.theta.iter().enumerate() {
+            let _ = write!(out, ",{}", field(&space.value_text(j, x)));
         }
         let _ = write!(out, ",{},{},", o.tau, o.y);
         if let Some(v) = o.y_var {
@@ -120,14 +124,11 @@ pub async fn list(
     }
     let rows = app.service.observations(&study, query.after, limit).await?;
     Ok(match query.format.unwrap_or_default() {
-        Format::Csv => {
-            let params: Vec<String> = study.config.space.iter().map(|p| p.name.clone()).collect();
-            (
-                [(header::CONTENT_TYPE, "text/csv; charset=utf-8")],
-                csv(&params, &rows),
-            )
-                .into_response()
-        }
+        Format::Csv => (
+            [(header::CONTENT_TYPE, "text/csv; charset=utf-8")],
+            csv(&study.spec.space, &rows),
+        )
+            .into_response(),
         Format::Json => Json(ObservationList {
             observations: rows
                 .into_iter()
@@ -135,7 +136,7 @@ pub async fn list(
                     id: o.id,
                     trial: o.trial_id,
                     created_at: rfc3339(o.created_at),
-                    theta: o.theta,
+                    theta: ThetaView::new(&study.spec.space, &o.theta),
                     tau: o.tau,
                     y: o.y,
                     y_var: o.y_var,

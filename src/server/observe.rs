@@ -18,6 +18,7 @@ use super::idempotency::{self, answer};
 use super::studies::study_in_body;
 use super::App;
 use crate::service::{Observe, Study};
+use crate::space::{ParamValue, Params};
 use crate::store::{Answer, Import, ObserveResult, ResultIn};
 
 pub fn router() -> Router<App> {
@@ -33,7 +34,12 @@ pub struct ObserveRequest {
     #[schema(pattern = "^[A-Za-z0-9._-]{1,64}$")]
     pub study: String,
     pub trial: Option<i64>,
-    pub theta: Option<Vec<f64>>,
+    /// An import's θ in space order: numbers, integers for int parameters, strings for
+    /// categories (or give `params`).
+    pub theta: Option<Vec<ParamValue>>,
+    /// An import's θ keyed by parameter name (or give `theta`).
+    #[schema(value_type = Option<std::collections::BTreeMap<String, ParamValue>>)]
+    pub params: Option<Params>,
     #[schema(minimum = 1)]
     pub tau: Option<u64>,
     #[schema(minimum = -1e12, maximum = 1e12)]
@@ -76,9 +82,9 @@ fn parse(study: &Study, req: ObserveRequest) -> Result<Observe, AppError> {
     };
     match req.trial {
         Some(trial) => {
-            if req.theta.is_some() {
+            if req.theta.is_some() || req.params.is_some() {
                 return Err(form_error(
-                    "with a trial, theta is the trial's: leave it out",
+                    "with a trial, theta is the trial's: leave theta and params out",
                 ));
             }
             let results = match (req.y, req.results) {
@@ -119,12 +125,12 @@ fn parse(study: &Study, req: ObserveRequest) -> Result<Observe, AppError> {
                     "results need a trial; import one observation at a time",
                 ));
             }
-            let (Some(theta), Some(tau), Some(y)) = (req.theta, req.tau, req.y) else {
+            let (Some(tau), Some(y)) = (req.tau, req.y) else {
                 return Err(form_error(
-                    "give a trial, or theta, tau and y to import an observation",
+                    "give a trial, or theta (or params), tau and y to import an observation",
                 ));
             };
-            let point = Point::parse(&study.spec, theta, tau)?;
+            let point = Point::parse(&study.spec, req.theta, req.params, tau)?;
             let score = Score::parse(y, req.y_var)?;
             Ok(Observe::Import(Import {
                 theta: point.theta,

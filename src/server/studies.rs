@@ -33,7 +33,8 @@ pub struct CreateStudy {
     /// `[A-Za-z0-9._-]{1,64}`, not `.` or `..`.
     #[schema(pattern = "^[A-Za-z0-9._-]{1,64}$")]
     pub name: String,
-    /// 1 to 1000 parameters with distinct names.
+    /// 1 to 1000 parameters with distinct names: floats, ints (each optionally on a log
+    /// scale) and categories.
     #[schema(min_items = 1, max_items = 1000)]
     pub space: Vec<Param>,
     /// 1 to 1000 strictly increasing positive integers τ₁ < … < τ_max.
@@ -61,10 +62,10 @@ impl CreateStudy {
     fn parse(self) -> Result<StudyConfig, AppError> {
         StudyName::parse(&self.name)?;
         // Space::new fills in and checks the costs; keep its answer as the canonical one.
-        let space = Space::new(self.space.clone(), self.budgets.clone(), self.costs)?;
+        let space = Space::new(self.space, self.budgets.clone(), self.costs)?;
         let config = StudyConfig {
             name: self.name,
-            space: self.space,
+            space: space.params().to_vec(),
             budgets: self.budgets,
             costs: space.costs().to_vec(),
             goal: self.goal,

@@ -2,6 +2,8 @@
 //! ones from the engine. One study's suggestions are serialised by its engine lock, so
 //! concurrent callers get different trials.
 
+use std::sync::Arc;
+
 use crate::error_code::ErrorCode;
 use axum::extract::State;
 use axum::http::HeaderMap;
@@ -16,7 +18,10 @@ use super::error::{AppError, ErrorBody};
 use super::extract::JsonBody;
 use super::idempotency::{self, answer};
 use super::studies::study_in_body;
+use super::theta::ThetaView;
 use super::App;
+use crate::service::Study;
+use crate::space::Space;
 use crate::store::{Answer, TrialRow};
 use crate::trial::TrialPhase;
 
@@ -45,7 +50,8 @@ pub struct SuggestRequest {
 #[derive(Debug, Serialize, ToSchema)]
 pub struct SuggestedTrial {
     pub trial: i64,
-    pub theta: Vec<f64>,
+    #[serde(flatten)]
+    pub theta: ThetaView,
     pub tau: u64,
     /// RFC 3339.
     pub lease_expires_at: String,
@@ -60,14 +66,12 @@ pub struct SuggestResponse {
     pub trials: Vec<SuggestedTrial>,
 }
 
-// The store hands back a Vec; the signature must match it.
-#[allow(clippy::ptr_arg)]
-fn render(trials: &Vec<TrialRow>) -> Answer {
+fn render(space: &Space, trials: &[TrialRow]) -> Answer {
     let trials = trials
         .iter()
         .map(|t| SuggestedTrial {
             trial: t.id,
-            theta: t.theta.clone(),
+            theta: ThetaView::new(space, &t.theta),
             tau: t.tau,
             lease_expires_at: t.lease_expires_at.map(rfc3339).unwrap_or_default(),
             phase: t.phase,
@@ -75,6 +79,14 @@ fn render(trials: &Vec<TrialRow>) -> Answer {
         })
         .collect();
     answer(200, &SuggestResponse { trials })
+}
+
+/// The answer's renderer, which needs the study's space for θ's wire form.
+// The store hands back a Vec; the signature must match it.
+#[allow(clippy::ptr_arg)]
+fn renderer(study: &Arc<Study>) -> impl Fn(&Vec<TrialRow>) -> Answer + Send + Sync + 'static {
+    let study = Arc::clone(study);
+    move |trials| render(&study.spec.space, trials)
 }
 
 #[utoipa::path(post, path = "/suggest", tag = "trials", request_body = SuggestRequest,
@@ -119,10 +131,10 @@ pub async fn suggest(
 
     let suggested = app
         .service
-        .suggest(&study, worker, count, lease, begin.idem(render))
+        .suggest(&study, worker, count, lease, begin.idem(renderer(&study)))
         .await?;
     if let Some(time) = suggested.model_time {
         app.metrics.record_suggest(time);
     }
-    Ok(idempotency::finish(suggested.trials, render))
+    Ok(idempotency::finish(suggested.trials, renderer(&study)))
 }

@@ -1,6 +1,8 @@
 //! Trials: enqueue the user's own, list a study's, and the lease's heartbeat, abandon and
 //! fail.
 
+use std::sync::Arc;
+
 use crate::error_code::ErrorCode;
 use axum::extract::State;
 use axum::http::HeaderMap;
@@ -15,8 +17,10 @@ use super::error::{AppError, ErrorBody};
 use super::extract::{JsonBody, Path, Query};
 use super::idempotency::{self, answer};
 use super::studies::study_in_body;
+use super::theta::ThetaView;
 use super::App;
-use crate::service::TrialWithResults;
+use crate::service::{Study, TrialWithResults};
+use crate::space::{ParamValue, Params, Space};
 use crate::store::{Answer, LeaseChange, ObservationRow, TrialFilter, TrialRow, TrialStatus};
 use crate::trial::TrialPhase;
 
@@ -42,7 +46,8 @@ pub struct TrialResult {
 pub struct TrialView {
     pub trial: i64,
     pub study: String,
-    pub theta: Vec<f64>,
+    #[serde(flatten)]
+    pub theta: ThetaView,
     pub tau: u64,
     pub state: TrialStatus,
     pub phase: TrialPhase,
@@ -58,13 +63,13 @@ pub struct TrialView {
 }
 
 impl TrialView {
-    /// `results` are the trial's own.
-    fn new(t: &TrialRow, results: &[ObservationRow]) -> Self {
+    /// `results` are the trial's own; `space` is its study's.
+    fn new(space: &Space, t: &TrialRow, results: &[ObservationRow]) -> Self {
         let live = matches!(t.status, TrialStatus::Pending | TrialStatus::Expired);
         TrialView {
             trial: t.id,
             study: t.study.clone(),
-            theta: t.theta.clone(),
+            theta: ThetaView::new(space, &t.theta),
             tau: t.tau,
             state: t.status,
             phase: t.phase,
@@ -87,9 +92,9 @@ impl TrialView {
     }
 }
 
-impl From<&TrialWithResults> for TrialView {
-    fn from(t: &TrialWithResults) -> Self {
-        TrialView::new(&t.trial, &t.results)
+impl TrialView {
+    fn of(space: &Space, t: &TrialWithResults) -> Self {
+        TrialView::new(space, &t.trial, &t.results)
     }
 }
 
@@ -99,12 +104,19 @@ impl From<&TrialWithResults> for TrialView {
 pub struct EnqueueRequest {
     #[schema(pattern = "^[A-Za-z0-9._-]{1,64}$")]
     pub study: String,
-    pub theta: Vec<f64>,
+    /// In space order: numbers, integers for int parameters, strings for categories (or give
+    /// `params`).
+    pub theta: Option<Vec<ParamValue>>,
+    /// θ keyed by parameter name (or give `theta`).
+    #[schema(value_type = Option<std::collections::BTreeMap<String, ParamValue>>)]
+    pub params: Option<Params>,
     pub tau: u64,
 }
 
-fn render_enqueued(trial: &TrialRow) -> Answer {
-    answer(201, &TrialView::new(trial, &[]))
+/// The answer's renderer, which needs the study's space for θ's wire form.
+fn render_enqueued(study: &Arc<Study>) -> impl Fn(&TrialRow) -> Answer + Send + Sync + 'static {
+    let study = Arc::clone(study);
+    move |trial| answer(201, &TrialView::new(&study.spec.space, trial, &[]))
 }
 
 #[utoipa::path(post, operation_id = "enqueue_trial", path = "/trials", tag = "trials", request_body = EnqueueRequest,
@@ -128,21 +140,27 @@ pub async fn enqueue(
 ) -> Result<Response, AppError> {
     let JsonBody { value: req, raw } = body;
     let study = study_in_body(&app, &req.study).await?;
-    let point = Point::parse(&study.spec, req.theta, req.tau)?;
+    let point = Point::parse(&study.spec, req.theta, req.params, req.tau)?;
     let begin = idempotency::begin(&app, "POST /trials", &headers, &raw).await?;
     if let idempotency::Begin::Replay(response) = begin {
         return Ok(response);
     }
     let written = app
         .service
-        .enqueue(&study, point.theta, point.tau, begin.idem(render_enqueued))
+        .enqueue(
+            &study,
+            point.theta,
+            point.tau,
+            begin.idem(render_enqueued(&study)),
+        )
         .await?;
-    Ok(idempotency::finish(written, render_enqueued))
+    Ok(idempotency::finish(written, render_enqueued(&study)))
 }
 
 async fn change(app: &App, id: i64, change: LeaseChange) -> Result<Json<TrialView>, AppError> {
     let trial = app.service.change_lease(id, change).await?;
-    Ok(Json((&trial).into()))
+    let study = app.study_in_path(&trial.trial.study).await?;
+    Ok(Json(TrialView::of(&study.spec.space, &trial)))
 }
 
 #[utoipa::path(post, operation_id = "heartbeat_trial", path = "/trials/{id}/heartbeat", tag = "trials",
@@ -266,6 +284,9 @@ pub async fn list(
     };
     let trials = app.service.trials(&study, filter).await?;
     Ok(Json(TrialList {
-        trials: trials.iter().map(TrialView::from).collect(),
+        trials: trials
+            .iter()
+            .map(|t| TrialView::of(&study.spec.space, t))
+            .collect(),
     }))
 }

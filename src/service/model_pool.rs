@@ -122,13 +122,7 @@ mod tests {
         use crate::engine::{Engine, Observation};
         use crate::space::{Goal, Param, Space, Strategy, StudySpec};
 
-        let params = ["a", "b"]
-            .map(|name| Param {
-                name: name.into(),
-                low: 0.0,
-                high: 1.0,
-            })
-            .to_vec();
+        let params = ["a", "b"].map(|name| Param::float(name, 0.0, 1.0)).to_vec();
         let space = Space::new(params, vec![10, 30, 100], None).unwrap();
         let spec = StudySpec::new(space, Goal::Minimize, Strategy::Besd, 4, 3, false).unwrap();
         let answer = |threads: usize| {

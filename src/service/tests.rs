@@ -13,13 +13,7 @@ use crate::store::{Import, ResultIn, StoreError, TrialRow, Written};
 fn config() -> StudyConfig {
     StudyConfig {
         name: "s".into(),
-        space: ["a", "b"]
-            .map(|name| Param {
-                name: name.into(),
-                low: 0.0,
-                high: 1.0,
-            })
-            .to_vec(),
+        space: ["a", "b"].map(|name| Param::float(name, 0.0, 1.0)).to_vec(),
         budgets: vec![10, 100],
         costs: vec![1.0, 10.0],
         goal: Goal::Minimize,

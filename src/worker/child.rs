@@ -18,8 +18,9 @@ pub struct TrialInput<'a> {
     pub study: &'a str,
     pub trial: i64,
     pub tau: u64,
-    /// The study's parameter names with this trial's values, in the study's order.
-    pub params: Vec<(&'a str, f64)>,
+    /// The study's parameter names with this trial's values, in the study's order: numbers,
+    /// or strings for categorical parameters.
+    pub params: Vec<(&'a str, &'a Value)>,
 }
 
 /// Placeholders that are not parameters.
@@ -85,10 +86,18 @@ pub fn substitute(arg: &str, values: &[(&str, String)]) -> String {
     out
 }
 
-/// How a number is written into arguments and variables: Rust's shortest round-trip form,
-/// never an exponent, so `3` stays `3` for an integer-valued parameter.
-fn number(x: f64) -> String {
-    format!("{x}")
+/// How a value is written into arguments and variables: a string (a category) as it is, a
+/// number in Rust's shortest round-trip form, never an exponent, so `3` stays `3` for an
+/// integer-valued parameter.
+fn text(x: &Value) -> String {
+    match x {
+        Value::String(s) => s.clone(),
+        Value::Number(n) => n.as_i64().map_or_else(
+            || format!("{}", n.as_f64().unwrap_or(f64::NAN)),
+            |i| i.to_string(),
+        ),
+        other => other.to_string(),
+    }
 }
 
 impl TrialInput<'_> {
@@ -97,7 +106,7 @@ impl TrialInput<'_> {
             ("tau", self.tau.to_string()),
             ("trial", self.trial.to_string()),
         ];
-        values.extend(self.params.iter().map(|&(name, x)| (name, number(x))));
+        values.extend(self.params.iter().map(|&(name, x)| (name, text(x))));
         values
     }
 
@@ -105,7 +114,7 @@ impl TrialInput<'_> {
         let params: Map<String, Value> = self
             .params
             .iter()
-            .map(|&(name, x)| (name.to_string(), Value::from(x)))
+            .map(|&(name, x)| (name.to_string(), x.clone()))
             .collect();
         let mut env = vec![
             ("BESD_STUDY".to_string(), self.study.to_string()),
@@ -116,7 +125,7 @@ impl TrialInput<'_> {
         env.extend(
             self.params
                 .iter()
-                .map(|&(name, x)| (env_name(name), number(x))),
+                .map(|&(name, x)| (env_name(name), text(x))),
         );
         env
     }
@@ -368,10 +377,12 @@ mod tests {
 
     #[test]
     fn numbers_are_written_without_exponents() {
-        assert_eq!(number(3.0), "3");
-        assert_eq!(number(0.1), "0.1");
-        assert_eq!(number(1e-7), "0.0000001");
-        assert_eq!(number(-2.5), "-2.5");
+        assert_eq!(text(&serde_json::json!(3.0)), "3");
+        assert_eq!(text(&serde_json::json!(3)), "3");
+        assert_eq!(text(&serde_json::json!(0.1)), "0.1");
+        assert_eq!(text(&serde_json::json!(1e-7)), "0.0000001");
+        assert_eq!(text(&serde_json::json!(-2.5)), "-2.5");
+        assert_eq!(text(&serde_json::json!("Ni")), "Ni");
     }
 
     #[tokio::test]

@@ -239,7 +239,7 @@ async fn run_trial<F: Future<Output = ()>>(
             .names
             .iter()
             .map(String::as_str)
-            .zip(trial.theta.iter().copied())
+            .zip(trial.theta.iter())
             .collect(),
     };
     let (mut child, mut stdout) = match Running::spawn(&config.command, &input) {

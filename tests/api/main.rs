@@ -9,6 +9,7 @@ mod errors;
 mod idempotency;
 mod leases;
 mod observe;
+mod params;
 mod request_ids;
 mod restart;
 mod service;

@@ -71,8 +71,8 @@ fn axes(study: &Study) -> Vec<Axis> {
         .iter()
         .map(|p| Axis {
             name: p.name.clone(),
-            low: p.low,
-            high: p.high,
+            low: p.lo(),
+            high: p.hi(),
         })
         .collect()
 }

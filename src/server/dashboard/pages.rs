@@ -6,6 +6,7 @@ use maud::{html, Markup, PreEscaped, DOCTYPE};
 use super::super::studies::StudyView;
 use super::data::Plane;
 use crate::engine::Recommendation;
+use crate::space::{Param, ParamType};
 use crate::store::RecommendationRow;
 
 /// Seconds between the dashboard's own reloads.
@@ -66,9 +67,22 @@ pub fn num(x: f64) -> String {
     }
 }
 
-fn theta(values: &[f64]) -> String {
-    let parts: Vec<String> = values.iter().map(|&v| num(v)).collect();
+/// θ in the user's values: floats rounded for reading, ints whole, categories by name.
+fn theta(space: &[Param], values: &[f64]) -> String {
+    let parts: Vec<String> = space
+        .iter()
+        .zip(values)
+        .map(|(p, &v)| value(p, v))
+        .collect();
     format!("({})", parts.join(", "))
+}
+
+fn value(p: &Param, v: f64) -> String {
+    if p.kind == ParamType::Float {
+        num(v)
+    } else {
+        p.value_text(v)
+    }
 }
 
 fn mean_std(mean: f64, std: Option<f64>) -> String {
@@ -115,7 +129,7 @@ pub fn index(rows: &[IndexRow]) -> Markup {
                                 td.num { (num(v.cumulative_cost)) }
                                 td {
                                     @match &row.last {
-                                        Some(r) => { (theta(&r.theta)) ": " (mean_std(r.mean, r.std))
+                                        Some(r) => { (theta(&v.config.space, &r.theta)) ": " (mean_std(r.mean, r.std))
                                                      span.muted { " (n = " (r.n) ")" } },
                                         None => span.muted { "none yet" },
                                     }
@@ -167,14 +181,14 @@ pub fn dashboard(
                         Some(r) => {
                             table { tbody {
                                 @for (i, v) in r.theta.iter().enumerate() {
-                                    tr { th { (param(i)) } td.num { (num(*v)) } }
+                                    tr { th { (param(i)) } td.num { (value(&c.space[i], *v)) } }
                                 }
                                 tr { th { "mean ± std" } td.num { (mean_std(r.mean, r.std)) } }
                                 @if let Some(g) = r.best_gain_per_cost {
                                     tr { th { "best gain per cost" } td.num { (num(g)) } }
                                 }
                                 @if let Some(b) = &r.best_observed {
-                                    tr { th { "best observed" } td.num { (num(b.y)) " at " (theta(&b.theta)) ", τ = " (b.tau) } }
+                                    tr { th { "best observed" } td.num { (num(b.y)) " at " (theta(&c.space, &b.theta)) ", τ = " (b.tau) } }
                                 }
                             } }
                         },
@@ -206,10 +220,10 @@ pub fn dashboard(
                 div.card {
                     h2 { "Space" }
                     table {
-                        thead { tr { th { "parameter" } th { "low" } th { "high" } } }
+                        thead { tr { th { "parameter" } th { "type" } th { "values" } } }
                         tbody {
                             @for p in &c.space {
-                                tr { td { (p.name) } td.num { (num(p.low)) } td.num { (num(p.high)) } }
+                                tr { td { (p.name) } td { (format!("{:?}", p.kind).to_lowercase()) } td.num { (p.domain_text()) } }
                             }
                         }
                     }

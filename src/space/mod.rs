@@ -1,9 +1,19 @@
-//! The study specification: the box Θ of design parameters, the ordered budgets with their
+//! The study specification: the space Θ of design parameters (floats, ints, categories), the ordered budgets with their
 //! costs, the goal and the strategy. Values of these types are valid by construction, so
 //! everything downstream (engine, server, workers) can rely on them without re-checking.
 
+mod encoding;
+mod param;
+mod value;
+
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
+
+pub use param::{
+    Param, ParamType, Scale, MAX_BOUND, MAX_CHOICES, MAX_CHOICE_LEN, MAX_INT_BOUND, MIN_LOG_WIDTH,
+    MIN_WIDTH,
+};
+pub use value::{ParamValue, Params};
 
 /// Why a specification, a design point or a budget was refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -15,6 +25,8 @@ pub enum SpecError {
          (got low {low}, high {high})"
     )]
     BadInterval { name: String, low: f64, high: f64 },
+    #[error("parameter {name:?}: {why}")]
+    BadParam { name: String, why: String },
     #[error("parameter names must be unique and non-empty; {0:?} is not")]
     BadParamName(String),
     #[error("budgets must be a strictly increasing list of 1 to {MAX_BUDGETS} positive integers")]
@@ -34,6 +46,29 @@ pub enum SpecError {
         low: f64,
         high: f64,
     },
+    #[error("theta[{index}] = {value} must be an integer ({name} is an int parameter)")]
+    ThetaNotInteger {
+        index: usize,
+        name: String,
+        value: f64,
+    },
+    #[error("theta[{index}] = {value:?} is not one of {name}'s choices {choices:?}")]
+    UnknownChoice {
+        index: usize,
+        name: String,
+        value: String,
+        choices: Vec<String>,
+    },
+    #[error("theta[{index}] must be {want} ({name})")]
+    ThetaType {
+        index: usize,
+        name: String,
+        want: String,
+    },
+    #[error("params has no parameter {0:?}")]
+    UnknownParam(String),
+    #[error("params lacks parameter {0:?}")]
+    MissingParam(String),
     #[error("tau = {0} is not one of the study's budgets {1:?}")]
     UnknownBudget(u64, Vec<u64>),
     #[error("initial_design must be between 1 and 10000, got {0}")]
@@ -44,29 +79,8 @@ pub enum SpecError {
 /// distances over squared widths), and the acquisition divides by costs and sums them.
 pub const MAX_PARAMS: usize = 1000;
 pub const MAX_BUDGETS: usize = 1000;
-pub const MAX_BOUND: f64 = 1e100;
-pub const MIN_WIDTH: f64 = 1e-100;
 pub const MIN_COST: f64 = 1e-12;
 pub const MAX_COST: f64 = 1e20;
-
-/// One coordinate of the box Θ: a closed interval [low, high].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct Param {
-    #[schema(min_length = 1)]
-    pub name: String,
-    /// Bounds lie within ±1e100 and high − low ≥ 1e-100.
-    #[schema(minimum = -1e100, maximum = 1e100)]
-    pub low: f64,
-    #[schema(minimum = -1e100, maximum = 1e100)]
-    pub high: f64,
-}
-
-impl Param {
-    pub fn width(&self) -> f64 {
-        self.high - self.low
-    }
-}
 
 /// Whether the score is a cost to minimise or a reward to maximise.
 // The core works in the maximise frame throughout (see `Goal::sign`), so one code path serves both.
@@ -126,14 +140,7 @@ impl Space {
             if p.name.is_empty() || params[..i].iter().any(|q| q.name == p.name) {
                 return Err(SpecError::BadParamName(p.name.clone()));
             }
-            let inside = |x: f64| x.abs() <= MAX_BOUND;
-            if !(inside(p.low) && inside(p.high) && p.width() >= MIN_WIDTH) {
-                return Err(SpecError::BadInterval {
-                    name: p.name.clone(),
-                    low: p.low,
-                    high: p.high,
-                });
-            }
+            p.check()?;
         }
         if budgets.is_empty()
             || budgets.len() > MAX_BUDGETS
@@ -177,12 +184,14 @@ impl Space {
         *self.budgets.last().expect("budgets are non-empty")
     }
 
+    /// The lowest values of θ's numeric form (a categorical parameter's first index).
     pub fn lows(&self) -> Vec<f64> {
-        self.params.iter().map(|p| p.low).collect()
+        self.params.iter().map(|p| p.lo()).collect()
     }
 
+    /// The highest values of θ's numeric form (a categorical parameter's last index).
     pub fn highs(&self) -> Vec<f64> {
-        self.params.iter().map(|p| p.high).collect()
+        self.params.iter().map(|p| p.hi()).collect()
     }
 
     /// Index of a budget, or an error naming the allowed ones.
@@ -197,7 +206,8 @@ impl Space {
         Ok(self.costs[self.budget_index(tau)?])
     }
 
-    /// Checks that θ has the right length and lies in the box (NaN is never inside).
+    /// Checks that θ (numeric form) has the right length, lies in the box (NaN is never
+    /// inside) and is a whole number where the parameter is an int or a category's index.
     pub fn check_theta(&self, theta: &[f64]) -> Result<(), SpecError> {
         if theta.len() != self.dim() {
             return Err(SpecError::ThetaLength {
@@ -206,13 +216,20 @@ impl Space {
             });
         }
         for (index, (&value, p)) in theta.iter().zip(&self.params).enumerate() {
-            if !(value >= p.low && value <= p.high) {
+            if !(value >= p.lo() && value <= p.hi()) {
                 return Err(SpecError::ThetaOutside {
                     index,
                     name: p.name.clone(),
                     value,
-                    low: p.low,
-                    high: p.high,
+                    low: p.lo(),
+                    high: p.hi(),
+                });
+            }
+            if p.is_discrete() && value.fract() != 0.0 {
+                return Err(SpecError::ThetaNotInteger {
+                    index,
+                    name: p.name.clone(),
+                    value,
                 });
             }
         }
@@ -265,11 +282,7 @@ mod tests {
     use super::*;
 
     fn p(name: &str, low: f64, high: f64) -> Param {
-        Param {
-            name: name.into(),
-            low,
-            high,
-        }
+        Param::float(name, low, high)
     }
 
     #[test]
@@ -369,5 +382,107 @@ mod tests {
             Err(SpecError::ThetaOutside { index: 1, .. })
         ));
         assert!(s.check_theta(&[f64::NAN, 0.0]).is_err());
+    }
+
+    fn bad_param(param: Param) -> String {
+        match Space::new(vec![param], vec![1], None) {
+            Err(SpecError::BadParam { why, .. }) => why,
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn checks_every_rule_of_the_parameter_types() {
+        let ok = |param: Param| Space::new(vec![param], vec![1], None).is_ok();
+        assert!(ok(Param::int("n", -3, 3)));
+        assert!(ok(Param::int("n", 1, 1024).log()));
+        assert!(ok(Param::float("lr", 1e-5, 1.0).log()));
+        assert!(ok(Param::categorical("c", &["only"])));
+        let many: Vec<String> = (0..MAX_CHOICES).map(|i| format!("c{i}")).collect();
+        let names: Vec<&str> = many.iter().map(String::as_str).collect();
+        assert!(ok(Param::categorical("c", &names)));
+
+        assert!(bad_param(Param::float("lr", 0.0, 1.0).log()).contains("log scale"));
+        assert!(bad_param(Param::float("lr", -1.0, 1.0).log()).contains("log scale"));
+        assert!(bad_param(Param::float("lr", 1.0, 1.0 + 1e-12).log()).contains("log scale"));
+        let half = Param {
+            low: Some(0.5),
+            ..Param::int("n", 0, 3)
+        };
+        assert!(bad_param(half).contains("integer bounds"));
+        assert!(bad_param(Param::int("n", 0, 1 << 54)).contains("integer bounds"));
+        assert!(bad_param(Param::categorical("c", &[])).contains("1 to 64"));
+        let mut too_many = names.clone();
+        too_many.push("extra");
+        assert!(bad_param(Param::categorical("c", &too_many)).contains("1 to 64"));
+        assert!(bad_param(Param::categorical("c", &["a", ""])).contains("characters"));
+        let long = "x".repeat(MAX_CHOICE_LEN + 1);
+        assert!(bad_param(Param::categorical("c", &["a", &long])).contains("characters"));
+        assert!(bad_param(Param::categorical("c", &["a", "b", "a"])).contains("twice"));
+        let with_bounds = Param {
+            low: Some(0.0),
+            ..Param::categorical("c", &["a"])
+        };
+        assert!(bad_param(with_bounds).contains("not low"));
+        let with_choices = Param {
+            choices: Some(vec!["a".into()]),
+            ..Param::float("x", 0.0, 1.0)
+        };
+        assert!(bad_param(with_choices).contains("only a categorical"));
+        let no_high = Param {
+            high: None,
+            ..Param::float("x", 0.0, 1.0)
+        };
+        assert!(bad_param(no_high).contains("needs low and high"));
+        assert!(bad_param(Param {
+            choices: None,
+            ..Param::categorical("c", &["a"])
+        })
+        .contains("needs choices"));
+    }
+
+    #[test]
+    fn a_parameter_without_type_reads_and_writes_as_before() {
+        let old = r#"{"name":"a","low":0.0,"high":9.0}"#;
+        let p: Param = serde_json::from_str(old).unwrap();
+        assert_eq!(p, Param::float("a", 0.0, 9.0));
+        assert_eq!(serde_json::to_string(&p).unwrap(), old);
+        let typed: Param = serde_json::from_str(
+            r#"{"name":"a","type":"float","low":0.0,"high":9.0,"scale":"linear"}"#,
+        )
+        .unwrap();
+        assert_eq!(typed, p);
+        let c: Param =
+            serde_json::from_str(r#"{"name":"m","type":"categorical","choices":["Fe","Co"]}"#)
+                .unwrap();
+        assert_eq!(c, Param::categorical("m", &["Fe", "Co"]));
+        assert!(serde_json::from_str::<Param>(r#"{"name":"m","type":"text"}"#).is_err());
+        assert!(
+            serde_json::from_str::<Param>(r#"{"name":"m","low":0,"high":1,"scale":"ln"}"#).is_err()
+        );
+    }
+
+    #[test]
+    fn discrete_coordinates_must_be_whole() {
+        let s = Space::new(
+            vec![Param::int("n", 0, 4), Param::categorical("c", &["a", "b"])],
+            vec![1],
+            None,
+        )
+        .unwrap();
+        assert_eq!((s.lows(), s.highs()), (vec![0.0, 0.0], vec![4.0, 1.0]));
+        assert!(s.check_theta(&[4.0, 1.0]).is_ok());
+        assert!(matches!(
+            s.check_theta(&[2.5, 1.0]),
+            Err(SpecError::ThetaNotInteger { index: 0, .. })
+        ));
+        assert!(matches!(
+            s.check_theta(&[2.0, 0.5]),
+            Err(SpecError::ThetaNotInteger { index: 1, .. })
+        ));
+        assert!(matches!(
+            s.check_theta(&[2.0, 2.0]),
+            Err(SpecError::ThetaOutside { index: 1, .. })
+        ));
     }
 }
