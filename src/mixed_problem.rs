@@ -75,6 +75,6 @@ mod tests {
                 }
             }
         }
-        assert!(best >= 0.0 && best < 1e-12, "{best}");
+        assert!((0.0..1e-12).contains(&best), "{best}");
     }
 }
