@@ -3,7 +3,8 @@
 //! with the optimum in a known place. The score is a cost to minimise; a smaller budget sees
 //! a biased version of it (the bias shrinks as 1/τ), as a shorter run would.
 
-use crate::space::{Param, Space};
+use crate::engine::{Engine, Observation, Settings, Trial, TrialState};
+use crate::space::{Goal, Param, Space, Strategy, StudySpec};
 
 /// The choices of the categorical parameter; the best is the second.
 pub const METALS: [&str; 3] = ["Fe", "Co", "Ni"];
@@ -49,6 +50,44 @@ pub fn score_at(theta: &[f64], tau: u64) -> f64 {
 /// In the optimum's neighbourhood: the right metal and a score within `tol` of the optimum's.
 pub fn near_optimum(theta: &[f64], tol: f64) -> bool {
     theta[0] == optimum()[0] && score(theta) <= tol
+}
+
+/// The cost a study of `strategy` spends until the θ it recommends is in the optimum's
+/// neighbourhood (`near_optimum(θ, tol)`), one trial at a time; None if `max_cost` runs out.
+/// Hyperband and random recommend their best observed θ, besd the model's θ*.
+pub fn cost_to_reach(strategy: Strategy, seed: u64, tol: f64, max_cost: f64) -> Option<f64> {
+    let spec = StudySpec::new(space(), Goal::Minimize, strategy, 8, seed, false).expect("spec");
+    let mut engine = Engine::new(spec).with_settings(Settings {
+        screen: 200,
+        theta_prime: 50,
+        ..Settings::default()
+    });
+    let mut trials: Vec<Trial> = Vec::new();
+    let mut cost = 0.0;
+    while cost < max_cost {
+        let s = engine.suggest(1, &trials).expect("valid trials").remove(0);
+        cost += s.tau as f64;
+        engine
+            .observe(Observation {
+                theta: s.theta.clone(),
+                tau: s.tau,
+                y: score_at(&s.theta, s.tau),
+                y_var: None,
+                tag: s.tag.clone(),
+            })
+            .expect("valid observation");
+        trials.push(Trial {
+            theta: s.theta,
+            tau: s.tau,
+            tag: s.tag,
+            state: TrialState::Complete,
+        });
+        let rec = engine.recommend().expect("observations exist");
+        if near_optimum(&rec.theta, tol) {
+            return Some(cost);
+        }
+    }
+    None
 }
 
 #[cfg(test)]
