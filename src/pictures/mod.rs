@@ -26,15 +26,50 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-/// One parameter axis.
+/// One parameter axis, in the coordinates it is drawn in: a log-scale parameter in log10 of
+/// its values (`log`), a categorical one at its choices' indices (`labels` names them).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Axis {
     pub name: String,
     pub low: f64,
     pub high: f64,
+    pub log: bool,
+    pub labels: Vec<String>,
 }
 
 impl Axis {
+    /// A linear axis of numbers.
+    pub fn linear(name: &str, low: f64, high: f64) -> Axis {
+        Axis {
+            name: name.into(),
+            low,
+            high,
+            log: false,
+            labels: Vec::new(),
+        }
+    }
+
+    /// A tick's text at drawn coordinate v: the choice's name at a whole index (nothing
+    /// between two), 10^v on a log axis, v otherwise.
+    pub fn tick(&self, v: f64) -> String {
+        if !self.labels.is_empty() {
+            let k = v.round();
+            return match self.labels.get(k as usize) {
+                Some(name) if (v - k).abs() < 1e-6 && k >= 0.0 => name.clone(),
+                _ => String::new(),
+            };
+        }
+        if !self.log {
+            return short(v);
+        }
+        let x = 10f64.powf(v);
+        if x.abs() < 0.01 {
+            format!("{x:.1e}")
+        } else {
+            short(x)
+        }
+    }
+
     /// The axis's bounds when they are finite and ordered.
     fn bounds(&self) -> Option<(f64, f64)> {
         (self.low.is_finite() && self.high.is_finite() && self.low < self.high)
@@ -283,11 +318,7 @@ mod tests {
     }
 
     fn wild_axis() -> impl Strategy<Value = Axis> {
-        (wild(), wild()).prop_map(|(low, high)| Axis {
-            name: "a".into(),
-            low,
-            high,
-        })
+        (wild(), wild()).prop_map(|(low, high)| Axis::linear("a", low, high))
     }
 
     fn finite(v: &[f64]) -> bool {
@@ -352,6 +383,26 @@ mod tests {
         let p = testing::parse(&failure_svg("bad <font> & more"));
         assert!(p.says("bad <font> & more"));
         assert!(p.circles.is_empty());
+    }
+
+    #[test]
+    fn ticks_name_categories_and_undo_log_scales() {
+        let c = Axis {
+            labels: vec!["Fe".into(), "Co".into()],
+            ..Axis::linear("metal", -0.5, 1.5)
+        };
+        assert_eq!(
+            (c.tick(0.0), c.tick(1.0), c.tick(0.5), c.tick(2.0)),
+            ("Fe".into(), "Co".into(), String::new(), String::new())
+        );
+        let l = Axis {
+            log: true,
+            ..Axis::linear("p", -4.0, 0.0)
+        };
+        assert_eq!(
+            (l.tick(-3.5), l.tick(-1.0), l.tick(0.0)),
+            ("3.2e-4".into(), short(0.1), "1".into())
+        );
     }
 
     #[test]

@@ -343,8 +343,8 @@ fn draw_plain(c: &PathChart, root: &Root) -> Result<(), String> {
         .configure_mesh()
         .x_desc(name(ax, c.x))
         .y_desc(name(ay, c.y))
-        .x_label_formatter(&|v| short(*v))
-        .y_label_formatter(&|v| short(*v))
+        .x_label_formatter(&|v| ax.map_or_else(|| short(*v), |a| a.tick(*v)))
+        .y_label_formatter(&|v| ay.map_or_else(|| short(*v), |a| a.tick(*v)))
         .label_style((font::FAMILY, 12))
         .axis_desc_style((font::FAMILY, 13))
         .light_line_style(WHITE.mix(0.0))
@@ -389,11 +389,7 @@ mod tests {
 
     fn axes(n: usize) -> Vec<Axis> {
         (0..n)
-            .map(|i| Axis {
-                name: format!("p{i}"),
-                low: 0.0,
-                high: 10.0,
-            })
+            .map(|i| Axis::linear(&format!("p{i}"), 0.0, 10.0))
             .collect()
     }
 

@@ -108,8 +108,8 @@ fn draw(h: &HeatMap, root: &Root) -> Result<(), String> {
         .disable_mesh()
         .x_desc(h.x.name.as_str())
         .y_desc(h.y.name.as_str())
-        .x_label_formatter(&|v| short(*v))
-        .y_label_formatter(&|v| short(*v))
+        .x_label_formatter(&|v| h.x.tick(*v))
+        .y_label_formatter(&|v| h.y.tick(*v))
         .label_style((font::FAMILY, 12))
         .axis_desc_style((font::FAMILY, 13))
         .draw()
@@ -220,11 +220,7 @@ mod tests {
     use crate::pictures::testing::parse;
 
     fn axis(name: &str, low: f64, high: f64) -> Axis {
-        Axis {
-            name: name.into(),
-            low,
-            high,
-        }
+        Axis::linear(name, low, high)
     }
 
     #[test]

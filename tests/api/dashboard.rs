@@ -321,3 +321,44 @@ async fn with_a_token_the_pages_trade_it_for_a_read_only_cookie() {
         .unwrap();
     assert_eq!(away.headers()[header::LOCATION], "/");
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_mixed_study_shows_its_values_names_and_log_axes() {
+    let app = spawn_app().await;
+    let space = json!([
+        {"name": "metal", "type": "categorical", "choices": ["Fe", "Co", "Ni"]},
+        {"name": "cycles", "type": "int", "low": 1, "high": 12},
+        {"name": "pressure", "low": 1e-4, "high": 1.0, "scale": "log"},
+    ]);
+    app.create_study("mix", json!({"space": space})).await;
+    for (i, metal) in ["Fe", "Co", "Ni", "Co", "Fe", "Ni"].iter().enumerate() {
+        let theta = json!([metal, 1 + 2 * i, 10f64.powi(-(i as i32 % 4))]);
+        app.observe(json!({"study": "mix", "theta": theta, "tau": 100, "y": i as f64}))
+            .await;
+    }
+    let (status, _, html) = page(&app, "/studies/mix/dashboard?x=0&y=2").await;
+    assert_eq!(status, StatusCode::OK, "{html}");
+    assert!(
+        html.contains("Fe | Co | Ni"),
+        "the space table lists the choices"
+    );
+    assert!(html.contains("integers in [1, 12]"));
+    let (status, _, svg) = page(&app, "/studies/mix/posterior.svg?x=0&y=2").await;
+    assert_eq!(status, StatusCode::OK, "{svg}");
+    for label in [
+        "\nFe\n",
+        "\nCo\n",
+        "\nNi\n",
+        "\n1.0e-3\n",
+        "pressure (log scale)",
+    ] {
+        assert!(
+            svg.contains(label),
+            "{label} missing from the posterior picture"
+        );
+    }
+    assert_eq!(circles(&svg), 6);
+    let (status, _, path) = page(&app, "/studies/mix/path.svg?x=1&y=2").await;
+    assert_eq!(status, StatusCode::OK, "{path}");
+    app.stop().await;
+}

@@ -12,7 +12,7 @@ use crate::pictures::{
     self, Axis, BeliefPoint, HeatMap, ObservationDot, ObservationsChart, PathChart,
 };
 use crate::service::{Study, StudyHistory};
-use crate::space::Goal;
+use crate::space::{Goal, Param};
 
 /// Cells of the posterior heat map along each axis.
 const CELLS: usize = 40;
@@ -64,17 +64,43 @@ impl Plane {
     }
 }
 
+/// The parameters as the pictures draw them: a log-scale one in log10 of its values, an int
+/// or a category with half a step beyond its ends (a category's choices named on the axis).
 fn axes(study: &Study) -> Vec<Axis> {
-    study
-        .config
-        .space
-        .iter()
-        .map(|p| Axis {
-            name: p.name.clone(),
-            low: p.lo(),
-            high: p.hi(),
-        })
-        .collect()
+    study.config.space.iter().map(axis_of).collect()
+}
+
+fn axis_of(p: &Param) -> Axis {
+    let half = if p.is_discrete() { 0.5 } else { 0.0 };
+    let (low, high) = (p.lo() - half, p.hi() + half);
+    if p.is_log() {
+        Axis {
+            name: format!("{} (log scale)", p.name),
+            log: true,
+            ..Axis::linear(&p.name, low.max(p.lo() / 2.0).log10(), high.log10())
+        }
+    } else {
+        Axis {
+            labels: p.choice_names().to_vec(),
+            ..Axis::linear(&p.name, low, high)
+        }
+    }
+}
+
+/// A value of θ (numeric form) where its axis draws it.
+fn drawn(p: &Param, x: f64) -> f64 {
+    if p.is_log() {
+        x.log10()
+    } else {
+        x
+    }
+}
+
+/// The valid value of θ a drawn coordinate stands for (the model answers only those).
+fn value_at(p: &Param, v: f64) -> f64 {
+    let x = if p.is_log() { 10f64.powf(v) } else { v };
+    let x = if p.is_discrete() { x.round() } else { x };
+    x.clamp(p.lo(), p.hi())
 }
 
 fn maximize(study: &Study) -> bool {
@@ -116,7 +142,17 @@ pub fn path_svg(study: &Study, snap: &Snapshot, plane: Plane) -> String {
         .history
         .recommendations
         .iter()
-        .map(|r| r.theta.clone())
+        .map(|r| {
+            let params = &study.config.space;
+            if study.config.task.is_some() {
+                return r.theta.clone();
+            }
+            params
+                .iter()
+                .zip(&r.theta)
+                .map(|(p, &x)| drawn(p, x))
+                .collect()
+        })
         .collect();
     pictures::path_svg(&PathChart {
         path: &path,
@@ -135,20 +171,13 @@ pub async fn posterior_svg(
     plane: Plane,
 ) -> Result<String, AppError> {
     let space = axes(study);
+    let params = study.config.space.clone();
     let budgets = &study.config.budgets;
     let tau_max = *budgets.last().expect("a study has budgets");
     let x = &space[plane.x];
     let y = match plane.y {
-        Some(j) => Axis {
-            name: space[j].name.clone(),
-            low: space[j].low,
-            high: space[j].high,
-        },
-        None => Axis {
-            name: "budget τ".into(),
-            low: budgets[0] as f64,
-            high: tau_max as f64,
-        },
+        Some(j) => space[j].clone(),
+        None => Axis::linear("budget τ", budgets[0] as f64, tau_max as f64),
     };
     let cells = pictures::cell_centres(x, &y, CELLS, CELLS);
     let observations = &snap.history.observations;
@@ -156,8 +185,10 @@ pub async fn posterior_svg(
         .iter()
         .map(|o| {
             (
-                o.theta[plane.x],
-                plane.y.map_or(o.tau as f64, |j| o.theta[j]),
+                drawn(&params[plane.x], o.theta[plane.x]),
+                plane
+                    .y
+                    .map_or(o.tau as f64, |j| drawn(&params[j], o.theta[j])),
             )
         })
         .collect();
@@ -173,10 +204,10 @@ pub async fn posterior_svg(
                     .iter()
                     .map(|&(a, b)| {
                         let mut theta = design.theta.clone();
-                        theta[plane.x] = a;
+                        theta[plane.x] = value_at(&params[plane.x], a);
                         match plane.y {
                             Some(j) => {
-                                theta[j] = b;
+                                theta[j] = value_at(&params[j], b);
                                 (theta, tau_max)
                             }
                             None => (theta, nearest(&budgets, b)),
@@ -184,8 +215,10 @@ pub async fn posterior_svg(
                     })
                     .collect();
                 let best = (
-                    design.theta[plane.x],
-                    plane.y.map_or(tau_max as f64, |j| design.theta[j]),
+                    drawn(&params[plane.x], design.theta[plane.x]),
+                    plane
+                        .y
+                        .map_or(tau_max as f64, |j| drawn(&params[j], design.theta[j])),
                 );
                 Ok((engine.predict_mean(&at)?, Some(best)))
             })
