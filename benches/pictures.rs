@@ -17,11 +17,7 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 const N: usize = 10_000;
 
 fn axis(name: &str, low: f64, high: f64) -> Axis {
-    Axis {
-        name: name.into(),
-        low,
-        high,
-    }
+    Axis::linear(name, low, high)
 }
 
 fn bench(c: &mut Criterion) {
