@@ -376,6 +376,35 @@ mod tests {
     }
 
     #[test]
+    fn a_mixed_trial_hands_over_the_users_values() {
+        let (metal, n, lr) = (
+            serde_json::json!("Ni"),
+            serde_json::json!(3),
+            serde_json::json!(0.001),
+        );
+        let input = TrialInput {
+            study: "s",
+            trial: 4,
+            tau: 10,
+            params: vec![("metal", &metal), ("n", &n), ("lr", &lr)],
+        };
+        let args = input.placeholders();
+        assert_eq!(
+            substitute("--m {metal} -n {n} --lr {lr}", &args),
+            "--m Ni -n 3 --lr 0.001"
+        );
+        let env = input.environment();
+        let get = |k: &str| env.iter().find(|(n, _)| n == k).unwrap().1.clone();
+        assert_eq!(get("BESD_PARAM_METAL"), "Ni");
+        assert_eq!(get("BESD_PARAM_N"), "3");
+        let params: Value = serde_json::from_str(&get("BESD_PARAMS")).unwrap();
+        assert_eq!(
+            params,
+            serde_json::json!({"metal": "Ni", "n": 3, "lr": 0.001})
+        );
+    }
+
+    #[test]
     fn numbers_are_written_without_exponents() {
         assert_eq!(text(&serde_json::json!(3.0)), "3");
         assert_eq!(text(&serde_json::json!(3)), "3");
