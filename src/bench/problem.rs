@@ -112,11 +112,7 @@ impl Problem {
             .bounds
             .iter()
             .enumerate()
-            .map(|(j, &(low, high))| Param {
-                name: format!("x{j}"),
-                low,
-                high,
-            })
+            .map(|(j, &(low, high))| Param::float(&format!("x{j}"), low, high))
             .collect();
         let budgets = if self == Problem::Demo {
             vec![100, 300, 1000]

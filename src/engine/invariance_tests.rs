@@ -18,11 +18,7 @@ const COSTS: [f64; 3] = [1.0, 2.5, 7.0];
 
 fn engine(strategy: Strategy, cost: f64) -> Engine {
     let params = (0..2)
-        .map(|j| Param {
-            name: format!("x{j}"),
-            low: 0.0,
-            high: 1.0 + j as f64,
-        })
+        .map(|j| Param::float(&format!("x{j}"), 0.0, 1.0 + j as f64))
         .collect();
     let costs = COSTS.iter().map(|c| c * cost).collect();
     let space = Space::new(params, BUDGETS.to_vec(), Some(costs)).unwrap();

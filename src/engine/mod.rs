@@ -281,7 +281,11 @@ impl Engine {
         let model = self.model_now()?;
         Ok(points
             .iter()
-            .map(|(theta, tau)| model.post.mean_var(theta, *tau as f64))
+            .map(|(theta, tau)| {
+                model
+                    .post
+                    .mean_var(&self.spec.space.encode(theta), *tau as f64)
+            })
             .unzip())
     }
 
@@ -291,7 +295,7 @@ impl Engine {
         let model = self.model_now()?;
         Ok(points
             .iter()
-            .map(|(theta, tau)| model.post.mean(theta, *tau as f64))
+            .map(|(theta, tau)| model.post.mean(&self.spec.space.encode(theta), *tau as f64))
             .collect())
     }
 
@@ -333,8 +337,9 @@ impl Engine {
         Behaviour::of(self.spec.strategy)
     }
 
+    /// The box the searches work in: the model's coordinates (θ itself for linear floats).
     fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
-        (self.spec.space.lows(), self.spec.space.highs())
+        self.spec.space.model_bounds()
     }
 
     fn check_points(&self, points: &[(Vec<f64>, u64)]) -> Result<(), EngineError> {
@@ -356,5 +361,7 @@ impl Engine {
 
 #[cfg(test)]
 mod invariance_tests;
+#[cfg(test)]
+mod mixed_tests;
 #[cfg(test)]
 mod tests;

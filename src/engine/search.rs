@@ -44,7 +44,8 @@ pub(super) struct Best {
 /// Maximises `criterion` over the box [lo, hi]: every candidate screened at every arm, the best
 /// `starts` pairs refined, each from its own start (in parallel). Ties go to the earlier
 /// candidate and arm, so the answer is a function of the inputs alone. With no usable candidate
-/// it answers the first one at arm 0 with value 0.
+/// it answers the first one at arm 0 with value 0. Coordinates marked `discrete` (integers,
+/// categories: candidates come snapped) keep their start's value while a start is refined.
 ///
 /// `taken` are (θ, arm) pairs already handed out and still to come: the answer is never one
 /// of them exactly (unless every screened pair is). Their fantasies leave a repeat only the
@@ -56,6 +57,7 @@ pub(super) fn maximise<C: Criterion>(
     starts: usize,
     lo: &[f64],
     hi: &[f64],
+    discrete: &[bool],
     taken: &[(Vec<f64>, usize)],
 ) -> Best {
     let scores: Vec<Vec<f64>> = candidates
@@ -94,11 +96,12 @@ pub(super) fn maximise<C: Criterion>(
         .par_iter()
         .filter_map(|&&(_, i, arm)| {
             let mut scratch = criterion.scratch();
+            let (lo, hi) = pinned(&candidates[i], lo, hi, discrete);
             maximize(
                 |x| criterion.value_grad(x, arm, &mut scratch),
                 std::slice::from_ref(&candidates[i]),
-                lo,
-                hi,
+                &lo,
+                &hi,
                 settings,
                 frame,
             )
@@ -116,6 +119,16 @@ pub(super) fn maximise<C: Criterion>(
         }
     }
     best
+}
+
+/// The box of one refinement: the discrete coordinates of `start` fixed, the rest free.
+fn pinned(start: &[f64], lo: &[f64], hi: &[f64], discrete: &[bool]) -> (Vec<f64>, Vec<f64>) {
+    let fix = |bound: &[f64]| -> Vec<f64> {
+        (0..bound.len())
+            .map(|j| if discrete[j] { start[j] } else { bound[j] })
+            .collect()
+    };
+    (fix(lo), fix(hi))
 }
 
 #[cfg(test)]
@@ -159,9 +172,9 @@ mod tests {
             offset: 0.0,
         };
         let (lo, hi) = ([0.0, 0.0], [1.0, 1.0]);
-        let free = maximise(&bump, &grid, 2, &lo, &hi, &[]);
+        let free = maximise(&bump, &grid, 2, &lo, &hi, &[false; 2], &[]);
         assert_eq!(free.theta, PEAK.to_vec());
-        let again = maximise(&bump, &grid, 1, &lo, &hi, &[(PEAK.to_vec(), 0)]);
+        let again = maximise(&bump, &grid, 1, &lo, &hi, &[false; 2], &[(PEAK.to_vec(), 0)]);
         assert_ne!(again.theta, PEAK.to_vec());
         assert!(again.value < free.value);
     }
@@ -178,7 +191,7 @@ mod tests {
             for offset in [0.0, 1e5 * scale] {
                 let bump = Bump { scale, offset };
                 let screened = grid.iter().map(|t| bump.at(t).0).fold(f64::MIN, f64::max);
-                let best = maximise(&bump, &grid, 2, &[0.0, 0.0], &[1.0, 1.0], &[]);
+                let best = maximise(&bump, &grid, 2, &[0.0, 0.0], &[1.0, 1.0], &[false; 2], &[]);
                 let miss = best
                     .theta
                     .iter()
@@ -193,4 +206,5 @@ mod tests {
             }
         }
     }
+
 }

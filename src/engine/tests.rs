@@ -6,11 +6,7 @@ use rand::Rng;
 
 pub(crate) fn spec(strategy: Strategy, checkpoints: bool) -> StudySpec {
     let params = (0..2)
-        .map(|j| Param {
-            name: format!("x{j}"),
-            low: 0.0,
-            high: 1.0 + j as f64,
-        })
+        .map(|j| Param::float(&format!("x{j}"), 0.0, 1.0 + j as f64))
         .collect();
     let space = Space::new(params, vec![10, 30, 100], None).unwrap();
     StudySpec::new(space, Goal::Minimize, strategy, 4, 7, checkpoints).unwrap()
@@ -488,11 +484,7 @@ fn a_fit_stored_by_the_previous_code_is_read_in_the_users_units() {
 /// true value at τ_max minus the optimum there (30/1000).
 fn readme_walkthrough_regret(fidelity_kernel: FidelityKernel) -> f64 {
     let params = ["lr", "momentum"]
-        .map(|name| Param {
-            name: name.into(),
-            low: 0.0,
-            high: 1.0,
-        })
+        .map(|name| Param::float(name, 0.0, 1.0))
         .to_vec();
     let space = Space::new(params, vec![100, 300, 1000], None).unwrap();
     let spec = StudySpec::new(space, Goal::Minimize, Strategy::Besd, 4, 0, false)

@@ -81,7 +81,7 @@ pub async fn begin<T: DeserializeOwned>(
     route: &'static str,
     headers: &HeaderMap,
     body: &Value,
-    render: fn(&T) -> Answer,
+    render: impl FnOnce(&T) -> Answer,
 ) -> Result<Begin, AppError> {
     let Some(key) = parse_key(headers)? else {
         return Ok(Begin::None);

@@ -20,6 +20,7 @@ mod request_id;
 mod serve;
 mod studies;
 mod suggest;
+mod theta;
 pub mod tokens;
 mod trials;
 

@@ -11,6 +11,7 @@ mod export;
 mod idempotency;
 mod leases;
 mod observe;
+mod params;
 mod request_ids;
 mod restart;
 mod service;
