@@ -1873,8 +1873,9 @@ components:
           - type: 'null'
           - $ref: '#/components/schemas/FidelityKernel'
             description: |-
-              The model's budget feature (default `auto`): `linear` is the paper's kernel, `power`
-              learns g(τ) = (τ/τ_max)^β, `auto` picks between them at every refit (docs/model.md).
+              The model's budget feature: `linear` is the paper's kernel, `power` learns
+              g(τ) = (τ/τ_max)^β, `auto` picks between them at every refit (docs/model.md). Left out,
+              a new study gets `auto` and an existing one (the same create again) keeps its own.
         goal:
           $ref: '#/components/schemas/Goal'
         initial_design:

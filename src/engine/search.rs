@@ -174,7 +174,15 @@ mod tests {
         let (lo, hi) = ([0.0, 0.0], [1.0, 1.0]);
         let free = maximise(&bump, &grid, 2, &lo, &hi, &[false; 2], &[]);
         assert_eq!(free.theta, PEAK.to_vec());
-        let again = maximise(&bump, &grid, 1, &lo, &hi, &[false; 2], &[(PEAK.to_vec(), 0)]);
+        let again = maximise(
+            &bump,
+            &grid,
+            1,
+            &lo,
+            &hi,
+            &[false; 2],
+            &[(PEAK.to_vec(), 0)],
+        );
         assert_ne!(again.theta, PEAK.to_vec());
         assert!(again.value < free.value);
     }
@@ -206,5 +214,4 @@ mod tests {
             }
         }
     }
-
 }

@@ -57,8 +57,9 @@ pub struct CreateStudy {
     /// One run to τ_max reports every smaller budget it passes (default false).
     pub checkpoints: Option<bool>,
     pub task: Option<Task>,
-    /// The model's budget feature (default `auto`): `linear` is the paper's kernel, `power`
-    /// learns g(τ) = (τ/τ_max)^β, `auto` picks between them at every refit (docs/model.md).
+    /// The model's budget feature: `linear` is the paper's kernel, `power` learns
+    /// g(τ) = (τ/τ_max)^β, `auto` picks between them at every refit (docs/model.md). Left out,
+    /// a new study gets `auto` and an existing one (the same create again) keeps its own.
     pub fidelity_kernel: Option<FidelityKernel>,
 }
 
@@ -172,7 +173,17 @@ pub async fn create(
     headers: HeaderMap,
     body: JsonBody<CreateStudy>,
 ) -> Result<Response, AppError> {
-    let config = body.value.parse()?;
+    let kernel_given = body.value.fidelity_kernel.is_some();
+    let mut config = body.value.parse()?;
+    if !kernel_given {
+        // Left out, the kernel means "as the study has it": a study stored before kernels
+        // (linear) is still found by the request that created it, not refused as a conflict.
+        match app.service.study(&config.name).await {
+            Ok(existing) => config.fidelity_kernel = existing.config.fidelity_kernel,
+            Err(ServiceError::StudyNotFound(_)) => {}
+            Err(error) => return Err(error.into()),
+        }
+    }
     let begin =
         idempotency::begin(&app, "POST /studies", &headers, &body.raw, render_created).await?;
     if let idempotency::Begin::Replay(response) = begin {

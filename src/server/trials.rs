@@ -141,8 +141,14 @@ pub async fn enqueue(
     let JsonBody { value: req, raw } = body;
     let study = study_in_body(&app, &req.study).await?;
     let point = Point::parse(&study.spec, req.theta, req.params, req.tau)?;
-    let begin =
-        idempotency::begin(&app, "POST /trials", &headers, &raw, render_enqueued(&study)).await?;
+    let begin = idempotency::begin(
+        &app,
+        "POST /trials",
+        &headers,
+        &raw,
+        render_enqueued(&study),
+    )
+    .await?;
     if let idempotency::Begin::Replay(response) = begin {
         return Ok(response);
     }

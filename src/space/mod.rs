@@ -11,7 +11,7 @@ use utoipa::ToSchema;
 
 use crate::gp::fidelity::FidelityKernel;
 pub use param::{
-    Param, ParamType, Scale, MAX_BOUND, MAX_CHOICE_LEN, MAX_CHOICES, MAX_INT_BOUND, MIN_LOG_WIDTH,
+    Param, ParamType, Scale, MAX_BOUND, MAX_CHOICES, MAX_CHOICE_LEN, MAX_INT_BOUND, MIN_LOG_WIDTH,
     MIN_WIDTH,
 };
 pub use value::{ParamValue, Params};

@@ -358,17 +358,43 @@ async fn a_database_from_before_parameter_types_gives_the_same_recommendation() 
     let app = spawn_in(dir, None).await;
     let (status, mut rec) = app.get("/recommendation?study=old").await;
     assert_eq!(status, StatusCode::OK, "{rec}");
-    // The answer gained `params` beside θ; everything the old answer said is unchanged.
+    // The answer gained `params` beside θ, and `rule`.
     assert_eq!(
         rec["params"],
-        json!({"x": before["theta"][0], "y": before["theta"][1]})
+        json!({"x": rec["theta"][0], "y": rec["theta"][1]})
     );
-    rec.as_object_mut().unwrap().remove("params");
+    for field in ["params", "rule"] {
+        rec.as_object_mut().unwrap().remove(field);
+    }
     rec["best_observed"]
         .as_object_mut()
         .unwrap()
         .remove("params");
-    assert_eq!(rec, before);
+    // The engine changed since the fixture was written (issue 13: the maximiser refines in the
+    // screen's frame), so the model's answers move in their last digits; the history's are
+    // unchanged exactly.
+    for field in ["tau", "n", "cumulative_cost", "best_observed"] {
+        assert_eq!(rec[field], before[field], "{field}");
+    }
+    for (now, then) in [
+        (&rec["theta"][0], &before["theta"][0]),
+        (&rec["theta"][1], &before["theta"][1]),
+    ] {
+        assert!(
+            (now.as_f64().unwrap() - then.as_f64().unwrap()).abs() < 1e-6,
+            "{rec} {before}"
+        );
+    }
+    for field in ["mean", "std"] {
+        let (now, then) = (
+            rec[field].as_f64().unwrap(),
+            before[field].as_f64().unwrap(),
+        );
+        assert!(
+            (now - then).abs() < 1e-6 * then.abs(),
+            "{field}: {now} against {then}"
+        );
+    }
     // The study reads as it was written, and the same create still finds it.
     let (_, study) = app.get("/studies/old").await;
     assert_eq!(
