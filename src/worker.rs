@@ -89,7 +89,7 @@ pub fn create_study_body(name: &str, task: Task, strategy: &str, seed: u64) -> V
         .space()
         .params()
         .iter()
-        .map(|p| json!({"name": p.name, "low": p.low, "high": p.high}))
+        .map(|p| json!({"name": p.name, "low": p.lo(), "high": p.hi()}))
         .collect();
     json!({
         "name": name,

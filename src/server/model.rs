@@ -14,7 +14,7 @@ use super::extract::{JsonBody, Path, Query};
 use super::studies::study_in_body;
 use super::theta::{ThetaIn, ThetaView};
 use super::App;
-use crate::engine::ModelSnapshot;
+use crate::engine::{ModelSnapshot, RecommendationRule};
 use crate::service::Study;
 use crate::space::{ParamValue, Params};
 
@@ -52,6 +52,8 @@ pub struct RecommendationView {
     /// value of every parameter.
     #[serde(flatten)]
     pub theta: ThetaView,
+    /// The rule that chose θ*.
+    pub rule: RecommendationRule,
     /// Posterior mean of f(θ*, τ_max) (the observed mean for hyperband and random).
     pub mean: f64,
     /// Posterior standard deviation there; null for hyperband and random.
@@ -90,6 +92,7 @@ pub async fn recommendation(
     let space = &study.spec.space;
     Ok(Json(RecommendationView {
         theta: ThetaView::new(space, &rec.theta),
+        rule: rec.rule,
         mean: rec.mean,
         std: rec.std,
         tau: rec.tau,

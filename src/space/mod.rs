@@ -9,6 +9,7 @@ mod value;
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
+use crate::gp::fidelity::FidelityKernel;
 pub use param::{
     Param, ParamType, Scale, MAX_BOUND, MAX_CHOICES, MAX_CHOICE_LEN, MAX_INT_BOUND, MIN_LOG_WIDTH,
     MIN_WIDTH,
@@ -250,6 +251,8 @@ pub struct StudySpec {
     pub seed: u64,
     /// One run to τ_max reports every smaller budget it passes (simulated workers).
     pub checkpoints: bool,
+    /// The model's budget feature; [`StudySpec::new`] gives the paper's `linear`.
+    pub fidelity_kernel: FidelityKernel,
 }
 
 impl StudySpec {
@@ -273,7 +276,15 @@ impl StudySpec {
             initial_design,
             seed,
             checkpoints,
+            fidelity_kernel: FidelityKernel::Linear,
         })
+    }
+
+    pub fn with_fidelity_kernel(self, fidelity_kernel: FidelityKernel) -> Self {
+        StudySpec {
+            fidelity_kernel,
+            ..self
+        }
     }
 }
 

@@ -364,6 +364,8 @@ async fn a_database_from_before_parameter_types_gives_the_same_recommendation() 
         json!({"x": before["theta"][0], "y": before["theta"][1]})
     );
     rec.as_object_mut().unwrap().remove("params");
+    // `rule` came with issue 13 (v2-model), after the fixture was written.
+    rec.as_object_mut().unwrap().remove("rule");
     rec["best_observed"]
         .as_object_mut()
         .unwrap()
