@@ -10,7 +10,8 @@ use crate::bench::{self, report, Arm, Config, Problem};
 
 #[derive(Debug, clap::Args)]
 pub(crate) struct Args {
-    /// Comma-separated problems among branin, hartmann6, borehole, demo, gw10, gw20.
+    /// Comma-separated problems among branin, hartmann6, borehole, demo, gw10, gw20, mixed (a
+    /// category, an int, a log-scale float and a float; not in the default set).
     #[arg(long, default_value = "branin,hartmann6,borehole,demo,gw10,gw20")]
     problems: String,
     /// Comma-separated strategies among besd, ei, lcb, hyperband, random.
