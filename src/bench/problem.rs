@@ -27,6 +27,8 @@ pub enum Problem {
     Demo,
     Gw10,
     Gw20,
+    /// `crate::mixed_problem`: a category, an int, a log-scale float and a float.
+    Mixed,
 }
 
 /// An analytic objective f(x, s), its box and its minimiser at s = 1.
@@ -45,13 +47,14 @@ pub struct Reported {
 }
 
 impl Problem {
-    pub const ALL: [Problem; 6] = [
+    pub const ALL: [Problem; 7] = [
         Problem::Branin,
         Problem::Hartmann6,
         Problem::Borehole,
         Problem::Demo,
         Problem::Gw10,
         Problem::Gw20,
+        Problem::Mixed,
     ];
 
     pub fn name(self) -> &'static str {
@@ -62,6 +65,7 @@ impl Problem {
             Problem::Demo => "demo",
             Problem::Gw10 => "gw10",
             Problem::Gw20 => "gw20",
+            Problem::Mixed => "mixed",
         }
     }
 
@@ -98,7 +102,7 @@ impl Problem {
                 vec![(0.0, 1.0); 2],
                 &functions::DEMO_ARGMIN,
             ),
-            Problem::Gw10 | Problem::Gw20 => None,
+            Problem::Gw10 | Problem::Gw20 | Problem::Mixed => None,
         }
     }
 
@@ -106,6 +110,9 @@ impl Problem {
     pub fn space(self) -> Space {
         if let Some(task) = self.task() {
             return task.space();
+        }
+        if self == Problem::Mixed {
+            return crate::mixed_problem::space();
         }
         let function = self.function().expect("every other problem is a function");
         let params = function
@@ -153,7 +160,7 @@ impl Problem {
     /// 130 on GW20), so that the whole bench stays within minutes.
     pub fn default_budget(self) -> f64 {
         match self {
-            Problem::Branin | Problem::Hartmann6 | Problem::Borehole => 3000.0,
+            Problem::Branin | Problem::Hartmann6 | Problem::Borehole | Problem::Mixed => 3000.0,
             Problem::Demo => 6000.0,
             Problem::Gw10 | Problem::Gw20 => 60.0 * self.trial_cost(self.space().tau_max()),
         }
@@ -198,6 +205,14 @@ impl Problem {
                 })
                 .collect());
         }
+        if self == Problem::Mixed {
+            let y = crate::mixed_problem::score_at(theta, tau);
+            return Ok(vec![Reported {
+                tau,
+                y,
+                y_var: None,
+            }]);
+        }
         let function = self.function().expect("every other problem is a function");
         let mut y = (function.f)(theta, tau as f64 / tau_max as f64);
         if self.takes_noise() {
@@ -235,7 +250,7 @@ impl FromStr for Problem {
             .into_iter()
             .find(|p| p.name() == s)
             .ok_or_else(|| {
-                format!("unknown problem {s:?}: expected one of branin, hartmann6, borehole, demo, gw10, gw20")
+                format!("unknown problem {s:?}: expected one of branin, hartmann6, borehole, demo, gw10, gw20, mixed")
             })
     }
 }
@@ -265,6 +280,10 @@ impl Scorer {
     pub fn regret(&self, theta: &[f64]) -> Result<f64, BenchError> {
         if let Some((evaluator, shortest)) = &self.grid {
             return Ok(evaluator.score(Some(theta))?.steps_mean - shortest);
+        }
+        if self.problem == Problem::Mixed {
+            // The mixed problem's score is 0 at its optimum.
+            return Ok(crate::mixed_problem::score(theta));
         }
         let function = self
             .problem
