@@ -13,7 +13,6 @@ pub mod engine;
 pub mod error_code;
 pub mod experiment;
 pub mod gp;
-pub mod mixed_problem;
 pub mod optimize;
 pub mod pictures;
 pub mod rl;

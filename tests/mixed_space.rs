@@ -2,7 +2,7 @@
 //! one float, with a fidelity; the optimum in a known place): besd reaches the optimum's
 //! neighbourhood at a fraction of random search's cost.
 
-use besd::mixed_problem::cost_to_reach;
+use besd::bench::mixed::cost_to_reach;
 use besd::space::Strategy;
 
 /// What a run that never got there counts as: its whole allowance.

@@ -3,12 +3,14 @@
 //! noise-free regret of its recommendation at fractions of a cost budget (docs/benchmarks.md).
 //!
 //! - [`functions`]: the analytic test functions with a fidelity;
+//! - [`mixed`]: a mixed space (a category, an int, a log-scale float, a float) with a fidelity;
 //! - [`problem`]: a problem's space, trial results, costs and regret;
 //! - [`run`]: one run, suggest → evaluate → observe until the budget is spent, the regret of
 //!   the recommendation after every trial;
 //! - [`report`]: the regret table and the CSV files.
 
 pub mod functions;
+pub mod mixed;
 pub mod problem;
 pub mod report;
 pub mod run;

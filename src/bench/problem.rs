@@ -27,7 +27,7 @@ pub enum Problem {
     Demo,
     Gw10,
     Gw20,
-    /// `crate::mixed_problem`: a category, an int, a log-scale float and a float.
+    /// `crate::bench::mixed`: a category, an int, a log-scale float and a float.
     Mixed,
 }
 
@@ -112,7 +112,7 @@ impl Problem {
             return task.space();
         }
         if self == Problem::Mixed {
-            return crate::mixed_problem::space();
+            return crate::bench::mixed::space();
         }
         let function = self.function().expect("every other problem is a function");
         let params = function
@@ -206,7 +206,7 @@ impl Problem {
                 .collect());
         }
         if self == Problem::Mixed {
-            let y = crate::mixed_problem::score_at(theta, tau);
+            let y = crate::bench::mixed::score_at(theta, tau);
             return Ok(vec![Reported {
                 tau,
                 y,
@@ -283,7 +283,7 @@ impl Scorer {
         }
         if self.problem == Problem::Mixed {
             // The mixed problem's score is 0 at its optimum.
-            return Ok(crate::mixed_problem::score(theta));
+            return Ok(crate::bench::mixed::score(theta));
         }
         let function = self
             .problem

@@ -3,7 +3,7 @@
 //! proposing the same rounded point.
 
 use super::*;
-use crate::mixed_problem::{near_optimum, score_at, space};
+use crate::bench::mixed::{near_optimum, score_at, space};
 use crate::space::{Goal, Param, Space, Strategy};
 
 fn spec(strategy: Strategy) -> StudySpec {
