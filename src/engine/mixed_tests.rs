@@ -2,21 +2,13 @@
 //! values the user can run, the GP sees the space's encoding, and the searches do not keep
 //! proposing the same rounded point.
 
+use super::tests::trial;
 use super::*;
 use crate::bench::mixed::{near_optimum, score_at, space};
 use crate::space::{Goal, Param, Space, Strategy};
 
 fn spec(strategy: Strategy) -> StudySpec {
     StudySpec::new(space(), Goal::Minimize, strategy, 6, 3, false).unwrap()
-}
-
-fn trial(s: &Suggestion, state: TrialState) -> Trial {
-    Trial {
-        theta: s.theta.clone(),
-        tau: s.tau,
-        tag: s.tag.clone(),
-        state,
-    }
 }
 
 /// Runs `rounds` suggest (2 at a time) → observe rounds, checking every θ handed out.

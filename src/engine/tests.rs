@@ -12,7 +12,7 @@ pub(crate) fn spec(strategy: Strategy, checkpoints: bool) -> StudySpec {
     StudySpec::new(space, Goal::Minimize, strategy, 4, 7, checkpoints).unwrap()
 }
 
-fn trial(s: &Suggestion, state: TrialState) -> Trial {
+pub(super) fn trial(s: &Suggestion, state: TrialState) -> Trial {
     Trial {
         theta: s.theta.clone(),
         tau: s.tau,
