@@ -1879,12 +1879,13 @@ components:
         goal:
           $ref: '#/components/schemas/Goal'
         initial_design:
-          type:
-          - integer
-          - 'null'
-          description: Points of the Latin-hypercube initial design (1–10000, default 10).
-          maximum: 10000
-          minimum: 1
+          oneOf:
+          - type: 'null'
+          - $ref: '#/components/schemas/InitialDesign'
+            description: |-
+              How the study starts: a number of Latin-hypercube points (1–10000), each run at every
+              budget, or `cost_aware` (docs/acquisition.md). Left out, a new study is `cost_aware`
+              and an existing one (the same create again) keeps its own.
         lease_seconds:
           type:
           - integer
@@ -1897,6 +1898,15 @@ components:
           type: string
           description: '`[A-Za-z0-9._-]{1,64}`, not `.` or `..`.'
           pattern: ^[A-Za-z0-9._-]{1,64}$
+        recommend_from:
+          oneOf:
+          - type: 'null'
+          - $ref: '#/components/schemas/RecommendFrom'
+            description: |-
+              Where a besd study's recommendation comes from: `space` (the paper's argmax of the
+              posterior mean at τ_max over Θ) or `long_runs` (over the θs run to at least half of
+              τ_max). Left out, a new checkpointed study gets `long_runs`, any other `space`, and an
+              existing one keeps its own. Only besd has the choice.
         seed:
           type:
           - integer
@@ -2016,6 +2026,15 @@ components:
         status:
           type: string
           description: Always "ok" when the server answers.
+    InitialDesign:
+      oneOf:
+      - type: integer
+        description: points, each run at every budget
+        maximum: 10000
+        minimum: 1
+      - type: string
+        enum:
+        - cost_aware
     ModelSnapshot:
       type: object
       description: 'The fitted model, in the terms of docs/model.md: enough to recompute the posterior.'
@@ -2337,13 +2356,23 @@ components:
             type: number
             format: double
           description: Posterior variance of f at each point.
+    RecommendFrom:
+      type: string
+      description: |-
+        Which θs BESD's recommendation is chosen among: anywhere in Θ (the paper's argmax of the
+        posterior mean at τ_max), or the θs run to at least half of τ_max, a new checkpointed
+        study's default (docs/acquisition.md says why).
+      enum:
+      - space
+      - long_runs
     RecommendationRule:
       type: string
-      description: Which rule chose θ* (the study's strategy decides it).
+      description: Which rule chose θ* (the study's strategy and `recommend_from` decide it).
       enum:
       - posterior_mean_argmax
       - best_observed_on_model
       - best_observed_mean
+      - posterior_mean_argmax_long_runs
     RecommendationView:
       allOf:
       - $ref: '#/components/schemas/ThetaView'
@@ -2494,14 +2523,18 @@ components:
         goal:
           $ref: '#/components/schemas/Goal'
         initial_design:
-          type: integer
-          minimum: 0
+          $ref: '#/components/schemas/InitialDesign'
         lease_seconds:
           type: integer
           format: int64
           minimum: 0
         name:
           type: string
+        recommend_from:
+          $ref: '#/components/schemas/RecommendFrom'
+          description: |-
+            Where besd's θ* comes from; absent means `space` (studies stored before the field),
+            and not written then, for the same reason.
         seed:
           type: integer
           format: int64

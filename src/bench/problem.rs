@@ -14,7 +14,7 @@ use crate::experiment::{testset, Evaluator};
 use crate::rl::gridworld::Dynamics;
 use crate::rl::{simulate_trial, Env, Task};
 use crate::seed::{chain, generator};
-use crate::space::{Param, Space, StudySpec};
+use crate::space::{InitialDesign, Param, Space};
 
 /// The budgets of the analytic functions, as in mf_peers.py: fidelity s = τ/100, cost = τ.
 const FUNCTION_BUDGETS: [u64; 3] = [10, 30, 100];
@@ -129,13 +129,13 @@ impl Problem {
         Space::new(params, budgets, None).expect("the problem tables are valid")
     }
 
-    /// The initial design a new study gets (README's 4 for the demo, the paper's 10 on the
-    /// grids, the service's default elsewhere).
-    pub fn initial_design(self) -> usize {
+    /// The initial design a run's study gets: README's 4 for the demo, the paper's 10 on the
+    /// grids (as `besd experiment`), a new study's default elsewhere.
+    pub fn initial_design(self) -> InitialDesign {
         match self {
-            Problem::Demo => 4,
-            Problem::Gw10 | Problem::Gw20 => crate::experiment::Plan::INITIAL,
-            _ => StudySpec::DEFAULT_INITIAL_DESIGN,
+            Problem::Demo => InitialDesign::Points(4),
+            Problem::Gw10 | Problem::Gw20 => crate::experiment::Plan::INITIAL.into(),
+            _ => InitialDesign::COST_AWARE,
         }
     }
 

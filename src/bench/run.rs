@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use super::problem::{Problem, Scorer};
 use super::{Arm, BenchError};
 use crate::engine::{Engine, EngineError, Observation, Phase, Trial, TrialState};
-use crate::space::{Goal, Strategy, StudySpec};
+use crate::space::{Goal, RecommendFrom, Strategy, StudySpec};
 
 /// A trial and the engine's recommendation once its results are in.
 #[derive(Debug, Clone, PartialEq)]
@@ -60,6 +60,7 @@ pub fn study_spec(problem: Problem, arm: &Arm, seed: u64) -> StudySpec {
     )
     .expect("the problem tables are valid")
     .with_fidelity_kernel(arm.fidelity_kernel())
+    .with_recommend_from(RecommendFrom::default_for(problem.checkpoints()))
 }
 
 pub fn run(

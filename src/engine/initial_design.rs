@@ -1,23 +1,19 @@
-//! The initial design: space-filling trials until enough results are in. The first
-//! `initial_design` points are one Latin hypercube, later ones (while results are awaited)
-//! further hypercubes of that size; without checkpoints every point runs at every budget.
+//! The initial design: space-filling trials until enough results are in. Its θ points are one
+//! Latin hypercube; while results are awaited, further hypercubes of that size follow. Which
+//! budgets a point runs at is a list of units (point, budget), handed out in order.
 //! Trials are numbered by their tag, so the sequence survives restarts and dead trials.
 
+use super::strategies::DesignBudgets;
 use super::{Engine, Phase, Suggestion, Trial, TrialState};
 use crate::design::SpaceFilling;
-use crate::space::StudySpec;
+use crate::space::{InitialDesign, StudySpec};
 
 const INIT_TAG: &str = "init:";
 
 impl Engine {
     /// The initial design lasts until enough trials have results (imports count).
-    pub(super) fn in_initial_phase(&self, trials: &[Trial]) -> bool {
-        let per_point = if self.spec.checkpoints {
-            1
-        } else {
-            self.spec.space.budgets().len()
-        };
-        let wanted = self.spec.initial_design * per_point;
+    pub(super) fn in_initial_phase(&self, trials: &[Trial], budgets: DesignBudgets) -> bool {
+        let wanted = units(&self.spec, budgets).len();
         let complete = trials
             .iter()
             .filter(|t| t.state == TrialState::Complete)
@@ -26,21 +22,55 @@ impl Engine {
         complete + imported < wanted || self.obs.is_empty()
     }
 
-    /// Unit k of the space-filling design: with checkpoints, point k at τ_max; otherwise
-    /// point k / budgets at budget k % budgets.
-    pub(super) fn initial_trial(&self, k: usize, phase: Phase) -> Suggestion {
-        let budgets = self.spec.space.budgets();
-        let (point, tau) = if self.spec.checkpoints {
-            (k, self.spec.space.tau_max())
-        } else {
-            (k / budgets.len(), budgets[k % budgets.len()])
-        };
+    /// Unit k of the design; past the last unit, the same units over the next hypercube.
+    pub(super) fn initial_trial(
+        &self,
+        k: usize,
+        budgets: DesignBudgets,
+        phase: Phase,
+    ) -> Suggestion {
+        let units = units(&self.spec, budgets);
+        let (point, level) = units[k % units.len()];
+        let point = point + self.spec.initial_points() * (k / units.len());
         Suggestion {
             theta: design_point(&self.spec, point),
-            tau,
+            tau: self.spec.space.budgets()[level],
             phase,
             acquisition: None,
             tag: Some(format!("{INIT_TAG}{k}")),
+        }
+    }
+}
+
+/// The design's units (θ point, budget index) in the order they are handed out.
+/// - A checkpointed study runs each point once, to τ_max (the run reports every budget).
+/// - An explicit number of points runs each at every budget, the paper's design.
+/// - A cost-aware design for a model that learns across budgets is a ladder: every point at
+///   τ₁ and at each higher budget τⱼ the first ⌈m·c₁/cⱼ⌉ of them (at least 2), so each budget
+///   costs about what τ₁ does, and the points seen at τ_max were seen below it too; for a
+///   strategy that uses τ_max alone, every point runs at τ_max only.
+fn units(spec: &StudySpec, budgets: DesignBudgets) -> Vec<(usize, usize)> {
+    let m = spec.initial_points();
+    let costs = spec.space.costs();
+    let top = costs.len() - 1;
+    if spec.checkpoints {
+        return (0..m).map(|p| (p, top)).collect();
+    }
+    let at_every = |p| (0..=top).map(move |j| (p, j));
+    match (spec.initial_design, budgets) {
+        (InitialDesign::Points(_), _) => (0..m).flat_map(at_every).collect(),
+        (InitialDesign::Rule(_), DesignBudgets::TauMax) => (0..m).map(|p| (p, top)).collect(),
+        (InitialDesign::Rule(_), DesignBudgets::Ladder) => {
+            let on_level = |j: usize| {
+                let share = (m as f64 * costs[0] / costs[j]).ceil();
+                (share.min(m as f64) as usize).max(2.min(m))
+            };
+            let counts: Vec<usize> = (0..=top).map(on_level).collect();
+            let mut units = Vec::new();
+            for p in 0..m {
+                units.extend((0..=top).filter(|&j| p < counts[j]).map(|j| (p, j)));
+            }
+            units
         }
     }
 }
@@ -63,5 +93,5 @@ pub(super) fn next_init_index(trials: &[Trial]) -> usize {
 fn design_point(spec: &StudySpec, k: usize) -> Vec<f64> {
     let sp = &spec.space;
     let (lo, hi) = sp.model_bounds();
-    sp.decode(&SpaceFilling::new(&lo, &hi, spec.initial_design, spec.seed).point(k))
+    sp.decode(&SpaceFilling::new(&lo, &hi, spec.initial_points(), spec.seed).point(k))
 }

@@ -2,6 +2,7 @@
 //! values the user can run, the GP sees the space's encoding, and the searches do not keep
 //! proposing the same rounded point.
 
+use super::strategies::DesignBudgets;
 use super::tests::trial;
 use super::*;
 use crate::bench::mixed::{near_optimum, score_at, space};
@@ -64,7 +65,10 @@ fn the_initial_design_is_spread_in_the_parameters_own_scales() {
     let spec = StudySpec::new(space(), Goal::Minimize, Strategy::Besd, 40, 1, true).unwrap();
     let e = Engine::new(spec);
     let points: Vec<Vec<f64>> = (0..40)
-        .map(|k| e.initial_trial(k, Phase::Initial).theta)
+        .map(|k| {
+            e.initial_trial(k, DesignBudgets::Ladder, Phase::Initial)
+                .theta
+        })
         .collect();
     for p in &points {
         e.spec().space.check_theta(p).unwrap();

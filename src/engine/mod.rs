@@ -228,11 +228,13 @@ impl Engine {
             self.spec.space.budget_index(t.tau)?;
         }
         let behaviour = self.behaviour();
-        if behaviour.initial_design && self.in_initial_phase(trials) {
-            let next = initial_design::next_init_index(trials);
-            return Ok((next..next + count)
-                .map(|k| self.initial_trial(k, Phase::Initial))
-                .collect());
+        if let Some(budgets) = behaviour.initial_design {
+            if self.in_initial_phase(trials, budgets) {
+                let next = initial_design::next_init_index(trials);
+                return Ok((next..next + count)
+                    .map(|k| self.initial_trial(k, budgets, Phase::Initial))
+                    .collect());
+            }
         }
         self.suggest_by(behaviour.suggests, count, trials)
     }
@@ -247,7 +249,7 @@ impl Engine {
         };
         Ok(Recommendation {
             theta: design.theta,
-            rule: self.behaviour().recommends.into(),
+            rule: design.rule,
             tau: self.spec.space.tau_max(),
             mean: design.mean,
             std: design.std,
@@ -334,7 +336,7 @@ impl Engine {
     }
 
     fn behaviour(&self) -> Behaviour {
-        Behaviour::of(self.spec.strategy)
+        Behaviour::of(&self.spec)
     }
 
     /// The box the searches work in: the model's coordinates (θ itself for linear floats).

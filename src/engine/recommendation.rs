@@ -12,16 +12,19 @@ use crate::acquisition::recommend::{best_mean, Effort as RecommendEffort};
 use crate::gp::posterior::Posterior;
 use crate::seed::{engine_stream, Purpose};
 
-/// Which rule chose θ* (the study's strategy decides it).
+/// Which rule chose θ* (the study's strategy and `recommend_from` decide it).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum RecommendationRule {
-    /// The argmax (argmin when minimising) of the posterior mean at τ_max over Θ (besd, ei, lcb).
+    /// The argmax (argmin when minimising) of the posterior mean at τ_max over Θ (besd).
     PosteriorMeanArgmax,
     /// The best observed θ, with the model's belief there once it has one.
     BestObservedOnModel,
     /// The best observed θ and the mean of its replicates at τ_max, without a model.
     BestObservedMean,
+    /// The argmax (argmin) of the posterior mean at τ_max over the θs run to at least half of
+    /// τ_max (besd on checkpointed studies; docs/acquisition.md).
+    PosteriorMeanArgmaxLongRuns,
 }
 
 impl From<Recommends> for RecommendationRule {
@@ -30,6 +33,7 @@ impl From<Recommends> for RecommendationRule {
             Recommends::ModelArgmax => RecommendationRule::PosteriorMeanArgmax,
             Recommends::BestObservedOnModel => RecommendationRule::BestObservedOnModel,
             Recommends::BestObservedMean => RecommendationRule::BestObservedMean,
+            Recommends::ModelArgmaxLongRuns => RecommendationRule::PosteriorMeanArgmaxLongRuns,
         }
     }
 }
@@ -52,6 +56,7 @@ pub struct Recommendation {
 #[derive(Debug, Clone, PartialEq)]
 pub struct RecommendedDesign {
     pub theta: Vec<f64>,
+    pub rule: RecommendationRule,
     pub mean: f64,
     pub std: Option<f64>,
     /// Observations the model holds.
@@ -63,18 +68,32 @@ impl Engine {
     /// alone (the model and the search's seed are functions of them), hence the cache by n.
     pub(super) fn design_now(&mut self) -> Result<RecommendedDesign, EngineError> {
         let tau_max = self.spec.space.tau_max() as f64;
-        match self.behaviour().recommends {
-            Recommends::ModelArgmax => {
+        let recommends = self.behaviour().recommends;
+        match recommends {
+            Recommends::ModelArgmax | Recommends::ModelArgmaxLongRuns => {
                 let model = self.model_now()?;
-                let mut rng =
-                    engine_stream(Purpose::Recommend, &[self.spec.seed, self.obs.len() as u64]);
-                let z = self.recommended_theta(&model.post, &mut rng);
-                let (mean, var) = model.post.mean_var(&z, tau_max);
+                let post = &model.post;
+                let long = (recommends == Recommends::ModelArgmaxLongRuns)
+                    .then(|| self.best_mean_of(post, long_runs(post, tau_max)))
+                    .flatten();
+                let (z, rule) = match long {
+                    Some(z) => (z, RecommendationRule::PosteriorMeanArgmaxLongRuns),
+                    None => {
+                        let mut rng = engine_stream(
+                            Purpose::Recommend,
+                            &[self.spec.seed, self.obs.len() as u64],
+                        );
+                        let z = self.recommended_theta(post, &mut rng);
+                        (z, RecommendationRule::PosteriorMeanArgmax)
+                    }
+                };
+                let (mean, var) = post.mean_var(&z, tau_max);
                 Ok(RecommendedDesign {
                     theta: self.spec.space.decode(&z),
+                    rule,
                     mean,
                     std: Some(var.sqrt()),
-                    n: model.post.n(),
+                    n: post.n(),
                 })
             }
             Recommends::BestObservedOnModel => {
@@ -85,6 +104,7 @@ impl Engine {
                         let (mean, var) = m.post.mean_var(&z, tau_max);
                         RecommendedDesign {
                             theta: b.theta,
+                            rule: RecommendationRule::BestObservedOnModel,
                             mean,
                             std: Some(var.sqrt()),
                             n: m.post.n(),
@@ -92,6 +112,7 @@ impl Engine {
                     }
                     Err(_) => RecommendedDesign {
                         theta: b.theta,
+                        rule: RecommendationRule::BestObservedOnModel,
                         mean: b.y,
                         std: None,
                         n: 0,
@@ -109,6 +130,7 @@ impl Engine {
                     .collect();
                 Ok(RecommendedDesign {
                     theta: b.theta,
+                    rule: RecommendationRule::BestObservedMean,
                     mean: same.iter().sum::<f64>() / same.len() as f64,
                     std: None,
                     n: self.obs.len(),
@@ -154,14 +176,36 @@ impl Engine {
         }
         // The peak of a mixed space's mean moved to valid values, or an observed θ (valid
         // already) where that is better: θ* is always a design the user can run.
-        std::iter::once(self.spec.space.snap(&z))
-            .chain(extra)
+        self.best_mean_of(post, std::iter::once(self.spec.space.snap(&z)).chain(extra))
+            .expect("one candidate at least")
+    }
+
+    /// The candidate with the best mean at τ_max (the first of equals); `None` if there is none.
+    fn best_mean_of(
+        &self,
+        post: &Posterior,
+        candidates: impl IntoIterator<Item = Vec<f64>>,
+    ) -> Option<Vec<f64>> {
+        let tm = self.spec.space.tau_max() as f64;
+        let sign = self.spec.goal.sign();
+        candidates
+            .into_iter()
             .map(|z| (sign * post.mean(&z, tm), z))
             .fold(None, |best: Option<(f64, Vec<f64>)>, c| match best {
                 Some(b) if b.0 >= c.0 => Some(b),
                 _ => Some(c),
             })
-            .expect("one candidate at least")
-            .1
+            .map(|(_, z)| z)
     }
+}
+
+/// The distinct θs the model holds at budgets of at least half of τ_max, in the model's
+/// coordinates.
+fn long_runs(post: &Posterior, tau_max: f64) -> Vec<Vec<f64>> {
+    let mut seen = std::collections::HashSet::new();
+    (0..post.n())
+        .filter(|&i| 2.0 * post.tau(i) >= tau_max)
+        .map(|i| post.theta(i).to_vec())
+        .filter(|t| seen.insert(t.iter().map(|v| v.to_bits()).collect::<Vec<u64>>()))
+        .collect()
 }

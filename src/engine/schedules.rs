@@ -59,7 +59,7 @@ impl Engine {
     pub(super) fn suggest_random(&self, count: usize, trials: &[Trial]) -> Vec<Suggestion> {
         let sp = &self.spec.space;
         let (lo, hi) = sp.model_bounds();
-        let rs = RandomSearch::new(&lo, &hi, self.spec.initial_design, self.spec.seed);
+        let rs = RandomSearch::new(&lo, &hi, self.spec.initial_points(), self.spec.seed);
         rs.next(trials.iter().filter_map(|t| t.tag.as_deref()), count)
             .into_iter()
             .map(|(z, tag)| Suggestion {

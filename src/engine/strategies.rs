@@ -4,7 +4,7 @@
 
 use super::{initial_design, Engine, EngineError, Phase, Suggestion, Trial};
 use crate::seed::{engine_stream, Purpose};
-use crate::space::Strategy;
+use crate::space::{RecommendFrom, Strategy, StudySpec};
 
 /// The acquisition criterion a model-based strategy maximises.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -35,14 +35,25 @@ pub(crate) enum Recommends {
     BestObservedOnModel,
     /// The best observed θ and the mean of its replicates: no model.
     BestObservedMean,
+    /// The argmax of the posterior mean at τ_max over the θs run to at least half of it.
+    ModelArgmaxLongRuns,
+}
+
+/// Where a cost-aware initial design runs its points.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum DesignBudgets {
+    /// A ladder over the budgets: the model learns across them.
+    Ladder,
+    /// τ_max alone: nothing else is used.
+    TauMax,
 }
 
 /// A strategy's behaviour, decided once from its name.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) struct Behaviour {
     pub suggests: Suggests,
-    /// Starts with the space-filling initial design.
-    pub initial_design: bool,
+    /// Starts with the space-filling initial design, at these budgets when cost-aware.
+    pub initial_design: Option<DesignBudgets>,
     /// The GP is on θ alone and holds only the observations at τ_max.
     pub single_fidelity: bool,
     pub recommends: Recommends,
@@ -51,19 +62,26 @@ pub(crate) struct Behaviour {
 }
 
 impl Behaviour {
-    pub(crate) fn of(strategy: Strategy) -> Behaviour {
+    pub(crate) fn of(spec: &StudySpec) -> Behaviour {
         let model = |a, single, recommends, reports_gain| Behaviour {
             suggests: Suggests::Criterion(a),
-            initial_design: true,
+            initial_design: Some(if single {
+                DesignBudgets::TauMax
+            } else {
+                DesignBudgets::Ladder
+            }),
             single_fidelity: single,
             recommends,
             reports_gain,
         };
-        match strategy {
+        match spec.strategy {
             Strategy::Besd => model(
                 Acquisition::GainPerCost,
                 false,
-                Recommends::ModelArgmax,
+                match spec.recommend_from {
+                    RecommendFrom::Space => Recommends::ModelArgmax,
+                    RecommendFrom::LongRuns => Recommends::ModelArgmaxLongRuns,
+                },
                 true,
             ),
             Strategy::Ei => model(
@@ -80,14 +98,14 @@ impl Behaviour {
             ),
             Strategy::Hyperband => Behaviour {
                 suggests: Suggests::Hyperband,
-                initial_design: false,
+                initial_design: None,
                 single_fidelity: false,
                 recommends: Recommends::BestObservedMean,
                 reports_gain: false,
             },
             Strategy::Random => Behaviour {
                 suggests: Suggests::Random,
-                initial_design: true,
+                initial_design: Some(DesignBudgets::TauMax),
                 single_fidelity: false,
                 recommends: Recommends::BestObservedMean,
                 reports_gain: false,
@@ -124,8 +142,12 @@ impl Engine {
             // ei / lcb before any observation at τ_max: keep filling space.
             Err(EngineError::NotReady) => {
                 let next = initial_design::next_init_index(trials);
+                let budgets = self
+                    .behaviour()
+                    .initial_design
+                    .unwrap_or(DesignBudgets::TauMax);
                 return Ok((next..next + count)
-                    .map(|k| self.initial_trial(k, Phase::Model))
+                    .map(|k| self.initial_trial(k, budgets, Phase::Model))
                     .collect());
             }
             Err(e) => return Err(e),

@@ -1,7 +1,7 @@
 use super::*;
 use crate::gp::fidelity::{FidelityForm, FidelityKernel};
 use crate::seed::{chain, generator, GOLDEN};
-use crate::space::{Goal, Param, Space, Strategy};
+use crate::space::{Goal, InitialDesign, Param, RecommendFrom, Space, Strategy};
 use rand::Rng;
 
 pub(crate) fn spec(strategy: Strategy, checkpoints: bool) -> StudySpec {
@@ -99,6 +99,69 @@ fn initial_design_covers_every_budget_then_extends() {
     assert_eq!(
         e.suggest(1, &trials).unwrap()[0].tag.as_deref(),
         Some("init:21")
+    );
+}
+
+/// The initial phase of a study, run to its end with every trial completing at once.
+fn initial_phase(spec: StudySpec) -> Vec<Suggestion> {
+    let mut e = Engine::new(spec);
+    let mut trials: Vec<Trial> = Vec::new();
+    let mut out = Vec::new();
+    loop {
+        let s = e.suggest(1, &trials).unwrap().remove(0);
+        if s.phase != Phase::Initial {
+            return out;
+        }
+        e.observe(Observation {
+            theta: s.theta.clone(),
+            tau: s.tau,
+            y: s.theta[0],
+            y_var: None,
+            tag: s.tag.clone(),
+        })
+        .unwrap();
+        trials.push(trial(&s, TrialState::Complete));
+        out.push(s);
+    }
+}
+
+#[test]
+fn a_cost_aware_design_is_a_ladder_over_the_budgets() {
+    let cost_aware = |strategy, checkpoints| StudySpec {
+        initial_design: InitialDesign::COST_AWARE,
+        ..spec(strategy, checkpoints)
+    };
+    // d + 1 = 3 points at τ₁ = 10; at 30 and 100 the first ⌈3·10/c⌉ of them, at least 2.
+    let ladder = initial_phase(cost_aware(Strategy::Besd, false));
+    let taus: Vec<u64> = ladder.iter().map(|s| s.tau).collect();
+    assert_eq!(taus, vec![10, 30, 100, 10, 30, 100, 10]);
+    for (a, b) in [(0, 1), (1, 2), (3, 4), (4, 5)] {
+        assert_eq!(ladder[a].theta, ladder[b].theta);
+    }
+    assert!(ladder[0].theta != ladder[3].theta && ladder[3].theta != ladder[6].theta);
+    let cost: u64 = taus.iter().sum();
+    assert_eq!(cost, 290);
+    // The paper's design of as many points costs 3·(10 + 30 + 100) = 420.
+    let every = initial_phase(
+        StudySpec::new(
+            spec(Strategy::Besd, false).space,
+            Goal::Minimize,
+            Strategy::Besd,
+            3,
+            7,
+            false,
+        )
+        .unwrap(),
+    );
+    assert_eq!(every.iter().map(|s| s.tau).sum::<u64>(), 420);
+    // EI models τ_max alone, so its points run there only; a checkpointed study keeps ten
+    // runs to τ_max.
+    let ei = initial_phase(cost_aware(Strategy::Ei, false));
+    assert_eq!(ei.iter().map(|s| s.tau).collect::<Vec<_>>(), vec![100; 3]);
+    let grid = initial_phase(cost_aware(Strategy::Besd, true));
+    assert_eq!(
+        grid.iter().map(|s| s.tau).collect::<Vec<_>>(),
+        vec![100; 10]
     );
 }
 
@@ -535,4 +598,64 @@ fn readme_demo_recommends_near_the_optimum() {
 fn readme_demo_misses_with_the_linear_kernel() {
     let regret = readme_walkthrough_regret(FidelityKernel::Linear);
     assert!(regret > 0.05, "regret {regret}");
+}
+
+/// A checkpointed besd study recommends among its long runs (budgets 10, 30, 100: those to
+/// 100, at least half of τ_max): the one whose posterior mean at τ_max is best (checked against
+/// the engine's own predictions of every one), not the space's argmax, which lies where only
+/// shorter runs were made.
+#[test]
+fn long_runs_recommendation_is_the_best_mean_among_long_runs() {
+    let obs = |theta: [f64; 2], tau, y| Observation {
+        theta: theta.to_vec(),
+        tau,
+        y,
+        y_var: None,
+        tag: None,
+    };
+    let history = [
+        obs([0.2, 0.4], 100, 1.0),
+        obs([0.8, 1.6], 100, 0.6),
+        obs([0.5, 1.0], 100, 0.8),
+        // Only shorter runs where the function is lowest.
+        obs([0.05, 1.9], 10, -1.0),
+        obs([0.1, 1.8], 30, -0.9),
+    ];
+    let study = |from| {
+        let mut e = Engine::new(spec(Strategy::Besd, true).with_recommend_from(from))
+            .with_settings(small());
+        for o in &history {
+            e.observe(o.clone()).unwrap();
+        }
+        e
+    };
+    let mut e = study(RecommendFrom::LongRuns);
+    let r = e.recommend().unwrap();
+    assert_eq!(r.rule, RecommendationRule::PosteriorMeanArgmaxLongRuns);
+    let long: Vec<(Vec<f64>, u64)> = history[..3]
+        .iter()
+        .map(|o| (o.theta.clone(), 100))
+        .collect();
+    let (means, _) = e.predict(&long).unwrap();
+    let best = (0..3)
+        .min_by(|&a, &b| means[a].total_cmp(&means[b]))
+        .unwrap();
+    assert_eq!(r.theta, long[best].0);
+    assert_eq!(r.mean, means[best]);
+    // The paper's rule goes where the shorter runs point.
+    let mut paper = study(RecommendFrom::Space);
+    let p = paper.recommend().unwrap();
+    assert_eq!(p.rule, RecommendationRule::PosteriorMeanArgmax);
+    assert!(p.mean < r.mean && !long.iter().any(|(t, _)| *t == p.theta));
+    // With no long run yet, the rule falls back to the space's argmax and says so.
+    let mut early =
+        Engine::new(spec(Strategy::Besd, true).with_recommend_from(RecommendFrom::LongRuns))
+            .with_settings(small());
+    for o in &history[3..] {
+        early.observe(o.clone()).unwrap();
+    }
+    assert_eq!(
+        early.recommend().unwrap().rule,
+        RecommendationRule::PosteriorMeanArgmax
+    );
 }

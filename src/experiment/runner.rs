@@ -17,7 +17,7 @@ use super::plan::{GridRecorder, Plan};
 use super::{Algorithm, ExperimentError, ServerArm};
 use crate::engine::{Engine, EngineError, Observation, Trial, TrialState};
 use crate::rl::{simulate_trial, Task};
-use crate::space::{Goal, StudySpec};
+use crate::space::{Goal, RecommendFrom, StudySpec};
 use crate::worker::{self, Client, RetryPolicy};
 
 /// The recommendation at one point of the cost grid.
@@ -46,7 +46,8 @@ pub struct Run {
 /// The study an algorithm runs as: the task's box and budgets, minimise, the paper's initial
 /// design of 10 points. Every trial is one simulated run, and BESD's runs to τ_max report the
 /// smaller budgets on the way (checkpoints), so its initial design costs what EI's and LCB's
-/// does; Hyperband has no initial design of its own.
+/// does; Hyperband has no initial design of its own. BESD recommends as a new checkpointed
+/// study does, among its long runs (docs/acquisition.md).
 pub fn study_spec(plan: &Plan, algorithm: Algorithm, seed: u64) -> StudySpec {
     let strategy = algorithm
         .strategy()
@@ -60,6 +61,7 @@ pub fn study_spec(plan: &Plan, algorithm: Algorithm, seed: u64) -> StudySpec {
         true,
     )
     .expect("the initial design size is valid")
+    .with_recommend_from(RecommendFrom::default_for(true))
 }
 
 /// The budgets a trial of `algorithm` at τ reports: BESD learns from every budget a run

@@ -16,10 +16,11 @@ use super::extract::{JsonBody, Path};
 use super::idempotency::{self, answer};
 use super::tokens::Access;
 use super::App;
+use crate::error_code::ErrorCode;
 use crate::gp::fidelity::FidelityKernel;
 use crate::rl::Task;
 use crate::service::{BudgetCost, ServiceError, Study, StudyConfig, StudySummary};
-use crate::space::{Goal, Param, Space, Strategy, StudySpec};
+use crate::space::{Goal, InitialDesign, Param, RecommendFrom, Space, Strategy};
 use crate::store::{StudyCreated, TrialStatus};
 
 pub fn router() -> Router<App> {
@@ -46,9 +47,10 @@ pub struct CreateStudy {
     pub costs: Option<Vec<f64>>,
     pub goal: Goal,
     pub strategy: Option<Strategy>,
-    /// Points of the Latin-hypercube initial design (1–10000, default 10).
-    #[schema(minimum = 1, maximum = 10000)]
-    pub initial_design: Option<usize>,
+    /// How the study starts: a number of Latin-hypercube points (1–10000), each run at every
+    /// budget, or `cost_aware` (docs/acquisition.md). Left out, a new study is `cost_aware`
+    /// and an existing one (the same create again) keeps its own.
+    pub initial_design: Option<InitialDesign>,
     /// Default 0, so identical creates match.
     pub seed: Option<u64>,
     /// Default lease of a handed-out trial in seconds (default 3600; 1 s to a year).
@@ -61,6 +63,11 @@ pub struct CreateStudy {
     /// g(τ) = (τ/τ_max)^β, `auto` picks between them at every refit (docs/model.md). Left out,
     /// a new study gets `auto` and an existing one (the same create again) keeps its own.
     pub fidelity_kernel: Option<FidelityKernel>,
+    /// Where a besd study's recommendation comes from: `space` (the paper's argmax of the
+    /// posterior mean at τ_max over Θ) or `long_runs` (over the θs run to at least half of
+    /// τ_max). Left out, a new checkpointed study gets `long_runs`, any other `space`, and an
+    /// existing one keeps its own. Only besd has the choice.
+    pub recommend_from: Option<RecommendFrom>,
 }
 
 impl CreateStudy {
@@ -69,6 +76,7 @@ impl CreateStudy {
         StudyName::parse(&self.name)?;
         // Space::new fills in and checks the costs; keep its answer as the canonical one.
         let space = Space::new(self.space, self.budgets.clone(), self.costs)?;
+        let checkpoints = self.checkpoints.unwrap_or(false);
         let config = StudyConfig {
             name: self.name,
             space: space.params().to_vec(),
@@ -76,14 +84,22 @@ impl CreateStudy {
             costs: space.costs().to_vec(),
             goal: self.goal,
             strategy: self.strategy.unwrap_or_default(),
-            initial_design: self
-                .initial_design
-                .unwrap_or(StudySpec::DEFAULT_INITIAL_DESIGN),
+            initial_design: self.initial_design.unwrap_or(InitialDesign::COST_AWARE),
             seed: self.seed.unwrap_or(0),
             lease_seconds: parse_lease(self.lease_seconds.unwrap_or(3600))? as u64,
-            checkpoints: self.checkpoints.unwrap_or(false),
+            checkpoints,
             task: self.task,
             fidelity_kernel: self.fidelity_kernel.unwrap_or(FidelityKernel::Auto),
+            recommend_from: match (self.strategy.unwrap_or_default(), self.recommend_from) {
+                (Strategy::Besd, given) => given.unwrap_or(RecommendFrom::default_for(checkpoints)),
+                (_, None) => RecommendFrom::Space,
+                (_, Some(_)) => {
+                    return Err(AppError::invalid(
+                        ErrorCode::InvalidSpec,
+                        "recommend_from applies to strategy besd alone",
+                    ))
+                }
+            },
         };
         config.spec()?;
         Ok(config)
@@ -174,12 +190,25 @@ pub async fn create(
     body: JsonBody<CreateStudy>,
 ) -> Result<Response, AppError> {
     let kernel_given = body.value.fidelity_kernel.is_some();
+    let design_given = body.value.initial_design.is_some();
+    let from_given = body.value.recommend_from.is_some();
     let mut config = body.value.parse()?;
-    if !kernel_given {
-        // Left out, the kernel means "as the study has it": a study stored before kernels
-        // (linear) is still found by the request that created it, not refused as a conflict.
+    if !(kernel_given && design_given && from_given) {
+        // Left out, a setting whose default changed means "as the study has it": a study
+        // stored before the change is still found by the request that created it, not
+        // refused as a conflict.
         match app.service.study(&config.name).await {
-            Ok(existing) => config.fidelity_kernel = existing.config.fidelity_kernel,
+            Ok(existing) => {
+                if !kernel_given {
+                    config.fidelity_kernel = existing.config.fidelity_kernel;
+                }
+                if !design_given {
+                    config.initial_design = existing.config.initial_design;
+                }
+                if !from_given {
+                    config.recommend_from = existing.config.recommend_from;
+                }
+            }
             Err(ServiceError::StudyNotFound(_)) => {}
             Err(error) => return Err(error.into()),
         }

@@ -8,7 +8,9 @@ use utoipa::ToSchema;
 use super::ServiceError;
 use crate::gp::fidelity::FidelityKernel;
 use crate::rl::Task;
-use crate::space::{Goal, Param, Space, SpecError, Strategy, StudySpec};
+use crate::space::{
+    Goal, InitialDesign, Param, RecommendFrom, Space, SpecError, Strategy, StudySpec,
+};
 use crate::store::StudyRow;
 
 /// A study's specification with every default filled in (what identical creates compare).
@@ -20,7 +22,7 @@ pub struct StudyConfig {
     pub costs: Vec<f64>,
     pub goal: Goal,
     pub strategy: Strategy,
-    pub initial_design: usize,
+    pub initial_design: InitialDesign,
     pub seed: u64,
     pub lease_seconds: u64,
     pub checkpoints: bool,
@@ -30,6 +32,10 @@ pub struct StudyConfig {
     // before the field existed, and an identical create of such a study still matches it.
     #[serde(default, skip_serializing_if = "FidelityKernel::is_linear")]
     pub fidelity_kernel: FidelityKernel,
+    /// Where besd's θ* comes from; absent means `space` (studies stored before the field),
+    /// and not written then, for the same reason.
+    #[serde(default, skip_serializing_if = "RecommendFrom::is_space")]
+    pub recommend_from: RecommendFrom,
 }
 
 impl StudyConfig {
@@ -47,7 +53,10 @@ impl StudyConfig {
             self.seed,
             self.checkpoints,
         )
-        .map(|s| s.with_fidelity_kernel(self.fidelity_kernel))
+        .map(|s| {
+            s.with_fidelity_kernel(self.fidelity_kernel)
+                .with_recommend_from(self.recommend_from)
+        })
     }
 }
 

@@ -8,7 +8,7 @@ use tempfile::TempDir;
 use super::*;
 use crate::error_code::ErrorCode;
 use crate::gp::fidelity::FidelityKernel;
-use crate::space::{Goal, Param, Strategy};
+use crate::space::{Goal, Param, RecommendFrom, Strategy};
 use crate::store::{Import, ResultIn, StoreError, TrialRow, Written};
 
 fn config() -> StudyConfig {
@@ -19,12 +19,13 @@ fn config() -> StudyConfig {
         costs: vec![1.0, 10.0],
         goal: Goal::Minimize,
         strategy: Strategy::Besd,
-        initial_design: 3,
+        initial_design: 3.into(),
         seed: 7,
         lease_seconds: 60,
         checkpoints: false,
         task: None,
         fidelity_kernel: FidelityKernel::Linear,
+        recommend_from: RecommendFrom::Space,
     }
 }
 

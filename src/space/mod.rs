@@ -238,6 +238,101 @@ impl Space {
     }
 }
 
+/// How a study starts, before the model chooses. `Points(n)`: n points of a Latin hypercube,
+/// each run at every budget (one run to τ_max with checkpoints). `CostAware`, a new study's
+/// default: few points, most of them at the cheap budgets (docs/acquisition.md says which and
+/// why).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum InitialDesign {
+    Points(usize),
+    Rule(InitialDesignRule),
+}
+
+/// The named initial designs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InitialDesignRule {
+    CostAware,
+}
+
+impl InitialDesign {
+    pub const COST_AWARE: InitialDesign = InitialDesign::Rule(InitialDesignRule::CostAware);
+
+    fn check(self) -> Result<Self, SpecError> {
+        match self {
+            InitialDesign::Points(n) if !(1..=10_000).contains(&n) => {
+                Err(SpecError::BadInitialDesign(n))
+            }
+            _ => Ok(self),
+        }
+    }
+}
+
+impl utoipa::PartialSchema for InitialDesign {
+    fn schema() -> utoipa::openapi::RefOr<utoipa::openapi::schema::Schema> {
+        use utoipa::openapi::schema::{ObjectBuilder, OneOfBuilder, Type};
+        OneOfBuilder::new()
+            .item(
+                ObjectBuilder::new()
+                    .schema_type(Type::Integer)
+                    .minimum(Some(1))
+                    .maximum(Some(10_000))
+                    .description(Some("points, each run at every budget")),
+            )
+            .item(
+                ObjectBuilder::new()
+                    .schema_type(Type::String)
+                    .enum_values(Some(["cost_aware"])),
+            )
+            .into()
+    }
+}
+
+impl ToSchema for InitialDesign {}
+
+impl std::fmt::Display for InitialDesign {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            InitialDesign::Points(n) => write!(f, "{n} points at every budget"),
+            InitialDesign::Rule(InitialDesignRule::CostAware) => f.write_str("cost-aware"),
+        }
+    }
+}
+
+impl From<usize> for InitialDesign {
+    fn from(points: usize) -> Self {
+        InitialDesign::Points(points)
+    }
+}
+
+/// Which θs BESD's recommendation is chosen among: anywhere in Θ (the paper's argmax of the
+/// posterior mean at τ_max), or the θs run to at least half of τ_max, a new checkpointed
+/// study's default (docs/acquisition.md says why).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum RecommendFrom {
+    #[default]
+    Space,
+    LongRuns,
+}
+
+impl RecommendFrom {
+    /// A new study's: long runs where they are plentiful (a checkpointed run reports every
+    /// budget it passes), the whole space elsewhere.
+    pub fn default_for(checkpoints: bool) -> Self {
+        if checkpoints {
+            RecommendFrom::LongRuns
+        } else {
+            RecommendFrom::Space
+        }
+    }
+
+    pub fn is_space(&self) -> bool {
+        *self == RecommendFrom::Space
+    }
+}
+
 /// Everything the optimisation engine needs to know about a study: the space, the goal, the
 /// strategy, the size of the initial design and the seed. An engine's answers are a pure
 /// function of its spec and its history, which is what makes restarts reproducible.
@@ -246,38 +341,60 @@ pub struct StudySpec {
     pub space: Space,
     pub goal: Goal,
     pub strategy: Strategy,
-    /// Number of θ points in the Latin-hypercube initial design.
-    pub initial_design: usize,
+    pub initial_design: InitialDesign,
     pub seed: u64,
     /// One run to τ_max reports every smaller budget it passes (simulated workers).
     pub checkpoints: bool,
     /// The model's budget feature; [`StudySpec::new`] gives the paper's `linear`.
     pub fidelity_kernel: FidelityKernel,
+    /// Where besd's θ* comes from; [`StudySpec::new`] gives the paper's whole space.
+    pub recommend_from: RecommendFrom,
 }
 
 impl StudySpec {
-    pub const DEFAULT_INITIAL_DESIGN: usize = 10;
+    /// The size of a checkpointed study's cost-aware design, and of every design before
+    /// cost-aware ones (the paper's).
+    pub const PAPER_INITIAL_DESIGN: usize = 10;
 
     pub fn new(
         space: Space,
         goal: Goal,
         strategy: Strategy,
-        initial_design: usize,
+        initial_design: impl Into<InitialDesign>,
         seed: u64,
         checkpoints: bool,
     ) -> Result<Self, SpecError> {
-        if !(1..=10_000).contains(&initial_design) {
-            return Err(SpecError::BadInitialDesign(initial_design));
-        }
         Ok(StudySpec {
             space,
             goal,
             strategy,
-            initial_design,
+            initial_design: initial_design.into().check()?,
             seed,
             checkpoints,
             fidelity_kernel: FidelityKernel::Linear,
+            recommend_from: RecommendFrom::Space,
         })
+    }
+
+    pub fn with_recommend_from(self, recommend_from: RecommendFrom) -> Self {
+        StudySpec {
+            recommend_from,
+            ..self
+        }
+    }
+
+    /// The number of θ points of the initial design's Latin hypercube. A cost-aware design
+    /// has d + 1 (at least 3): on bench-optimizer's functions it was best or level with 10
+    /// and 2(d + 1) at every cost fraction. A checkpointed study keeps the paper's 10 runs to
+    /// τ_max: each reports every budget, and fewer, cheaper runs did worse on GW20.
+    pub fn initial_points(&self) -> usize {
+        match self.initial_design {
+            InitialDesign::Points(n) => n,
+            InitialDesign::Rule(InitialDesignRule::CostAware) if self.checkpoints => {
+                Self::PAPER_INITIAL_DESIGN
+            }
+            InitialDesign::Rule(InitialDesignRule::CostAware) => (self.space.dim() + 1).max(3),
+        }
     }
 
     pub fn with_fidelity_kernel(self, fidelity_kernel: FidelityKernel) -> Self {

@@ -403,7 +403,12 @@ async fn a_database_from_before_parameter_types_gives_the_same_recommendation() 
     );
     let create = json!({"name": "old", "space": study["space"], "budgets": [10, 30, 100],
                         "goal": "minimize", "initial_design": 3, "seed": 5});
-    assert_eq!(app.post("/studies", create).await.0, StatusCode::OK);
+    assert_eq!(app.post("/studies", create.clone()).await.0, StatusCode::OK);
+    // Left out, a setting whose default changed since (the initial design, the kernel) means
+    // the study's own.
+    let mut bare = create;
+    bare.as_object_mut().unwrap().remove("initial_design");
+    assert_eq!(app.post("/studies", bare).await.0, StatusCode::OK);
     let (_, trials) = app.get("/studies/old/trials").await;
     let t = &trials["trials"][0];
     assert_eq!(t["params"]["x"], t["theta"][0]);

@@ -38,6 +38,50 @@ async fn create_fills_defaults_and_identical_repeats_are_200() {
 }
 
 #[tokio::test]
+async fn a_new_study_starts_cost_aware_unless_it_names_a_size() {
+    let app = spawn_app().await;
+    let body = json!({
+        "name": "lab", "space": [{"name": "x", "low": 0.0, "high": 1.0}],
+        "budgets": [10, 30, 100], "goal": "minimize",
+    });
+    let (status, created) = app.post("/studies", body.clone()).await;
+    assert_eq!(status, StatusCode::CREATED, "{created}");
+    assert_eq!(created["initial_design"], "cost_aware");
+    let mut spelt = body.clone();
+    spelt["initial_design"] = json!("cost_aware");
+    assert_eq!(app.post("/studies", spelt).await.0, StatusCode::OK);
+    let mut sized = body;
+    sized["initial_design"] = json!(4);
+    assert_error(
+        &app.post("/studies", sized).await,
+        StatusCode::CONFLICT,
+        "study_exists",
+    );
+    // `space`, like the paper's kernel, is left out of the spec as stored before the field.
+    assert!(created["recommend_from"].is_null(), "{created}");
+    // A checkpointed study recommends among its long runs; only besd has the choice.
+    let mut grid = json!({
+        "name": "grid", "space": [{"name": "x", "low": 0.0, "high": 1.0}],
+        "budgets": [10, 30, 100], "goal": "minimize", "checkpoints": true,
+    });
+    let (status, g) = app.post("/studies", grid.clone()).await;
+    assert_eq!(status, StatusCode::CREATED, "{g}");
+    assert_eq!(g["recommend_from"], "long_runs");
+    grid["name"] = json!("grid-ei");
+    grid["strategy"] = json!("ei");
+    grid["recommend_from"] = json!("long_runs");
+    assert_error(
+        &app.post("/studies", grid).await,
+        StatusCode::UNPROCESSABLE_ENTITY,
+        "invalid_spec",
+    );
+    // d + 1 = 2 points, at least 3: three at τ₁, the first two at 30 and 100 as well.
+    let trials = app.suggest(json!({"study": "lab", "count": 7})).await;
+    let taus: Vec<u64> = trials.iter().map(|t| t["tau"].as_u64().unwrap()).collect();
+    assert_eq!(taus, vec![10, 30, 100, 10, 30, 100, 10]);
+}
+
+#[tokio::test]
 async fn show_list_and_delete() {
     let app = spawn_app().await;
     app.create_study("b", json!({})).await;
@@ -106,6 +150,8 @@ async fn invalid_specifications_are_422() {
             "invalid_spec",
         ),
         (with("initial_design", json!(0)), "invalid_spec"),
+        (with("initial_design", json!("few")), "invalid_request"),
+        (with("initial_design", json!(-1)), "invalid_request"),
         (with("lease_seconds", json!(0)), "invalid_lease"),
         (with("goal", json!("minimise")), "invalid_request"),
         (with("strategy", json!("magic")), "invalid_request"),

@@ -43,7 +43,18 @@ async fn the_whole_loop() {
         "{rec}"
     );
     assert_eq!(rec["tau"], 100);
-    assert_eq!(rec["rule"], "posterior_mean_argmax");
+    // A checkpointed study recommends among its long runs, so θ* is one that ran to at least
+    // 50 of the budgets 10, 30 and 100: here, to 100.
+    assert_eq!(rec["rule"], "posterior_mean_argmax_long_runs");
+    let (_, observations) = app.get("/studies/loop/observations").await;
+    assert!(
+        observations["observations"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|o| o["tau"] == 100 && o["theta"] == rec["theta"]),
+        "{rec}"
+    );
     assert!(rec["std"].as_f64().is_some_and(|s| s >= 0.0));
     assert!(
         rec["best_gain_per_cost"].as_f64().is_some_and(|g| g >= 0.0),

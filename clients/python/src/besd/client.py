@@ -46,14 +46,15 @@ class Client:
         *,
         costs: Sequence[float] | None = None,
         strategy: str | None = None,
-        initial_design: int | None = None,
+        initial_design: int | str | None = None,
         seed: int | None = None,
         lease_seconds: int | None = None,
         checkpoints: bool | None = None,
     ) -> Study:
         """Creates the study, or opens it when one of that name has the same specification
         (so every copy of a script can run this line); another specification under the name
-        raises BesdError ``study_exists``. ``space`` maps each parameter to its (low, high)."""
+        raises BesdError ``study_exists``. ``space`` maps each parameter to its (low, high);
+        ``initial_design`` is a number of points or ``"cost_aware"``, the server's default."""
         body: dict[str, object] = {
             "name": name,
             "space": [{"name": n, "low": float(lo), "high": float(hi)} for n, (lo, hi) in space.items()],
