@@ -242,11 +242,31 @@ impl Space {
 /// each run at every budget (one run to τ_max with checkpoints). `CostAware`, a new study's
 /// default: few points, most of them at the cheap budgets (docs/acquisition.md says which and
 /// why).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(untagged)]
 pub enum InitialDesign {
     Points(usize),
     Rule(InitialDesignRule),
+}
+
+impl<'de> Deserialize<'de> for InitialDesign {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        // The same two forms as serialised; one message for anything else, where serde's
+        // own for an untagged enum would name neither.
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum Wire {
+            Points(usize),
+            Rule(InitialDesignRule),
+        }
+        match Wire::deserialize(d) {
+            Ok(Wire::Points(n)) => Ok(InitialDesign::Points(n)),
+            Ok(Wire::Rule(r)) => Ok(InitialDesign::Rule(r)),
+            Err(_) => Err(serde::de::Error::custom(
+                "expected a number of points (1 to 10000) or \"cost_aware\"",
+            )),
+        }
+    }
 }
 
 /// The named initial designs.

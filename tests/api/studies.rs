@@ -47,6 +47,15 @@ async fn a_new_study_starts_cost_aware_unless_it_names_a_size() {
     let (status, created) = app.post("/studies", body.clone()).await;
     assert_eq!(status, StatusCode::CREATED, "{created}");
     assert_eq!(created["initial_design"], "cost_aware");
+    let mut odd = body.clone();
+    odd["initial_design"] = json!(2.5);
+    let answer = app.post("/studies", odd).await;
+    assert_error(&answer, StatusCode::UNPROCESSABLE_ENTITY, "invalid_request");
+    let message = answer.1["error"]["message"].as_str().unwrap();
+    assert!(
+        message.contains("initial_design") && message.contains("cost_aware"),
+        "{message}"
+    );
     let mut spelt = body.clone();
     spelt["initial_design"] = json!("cost_aware");
     assert_eq!(app.post("/studies", spelt).await.0, StatusCode::OK);
