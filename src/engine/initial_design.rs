@@ -62,7 +62,9 @@ fn units(spec: &StudySpec, budgets: DesignBudgets) -> Vec<(usize, usize)> {
         (InitialDesign::Rule(_), DesignBudgets::TauMax) => (0..m).map(|p| (p, top)).collect(),
         (InitialDesign::Rule(_), DesignBudgets::Ladder) => {
             let on_level = |j: usize| {
-                let share = (m as f64 * costs[0] / costs[j]).ceil();
+                // Less a relative hair, so that a share of exactly 2 stays 2 in floating point
+                // (6 · 0.1 / 0.3 is 2.0000000000000004).
+                let share = (m as f64 * costs[0] / costs[j] * (1.0 - 1e-12)).ceil();
                 (share.min(m as f64) as usize).max(2.min(m))
             };
             let counts: Vec<usize> = (0..=top).map(on_level).collect();

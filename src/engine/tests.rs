@@ -166,6 +166,23 @@ fn a_cost_aware_design_is_a_ladder_over_the_budgets() {
 }
 
 #[test]
+fn a_ladder_share_that_is_whole_in_decimals_is_not_rounded_up() {
+    // m = d + 1 = 6 points at τ₁ and 6 · 0.1 / 0.3 = 2 of them at τ₂, though the quotient is
+    // 2.0000000000000004 in floating point.
+    let params = (0..5)
+        .map(|j| Param::float(&format!("x{j}"), 0.0, 1.0))
+        .collect();
+    let space = Space::new(params, vec![1, 3], Some(vec![0.1, 0.3])).unwrap();
+    let spec = StudySpec::new(space, Goal::Minimize, Strategy::Besd, 1, 7, false).unwrap();
+    let design = initial_phase(StudySpec {
+        initial_design: InitialDesign::COST_AWARE,
+        ..spec
+    });
+    let taus: Vec<u64> = design.iter().map(|s| s.tau).collect();
+    assert_eq!(taus, vec![1, 3, 1, 3, 1, 1, 1, 1]);
+}
+
+#[test]
 fn checkpoint_studies_run_each_point_at_tau_max() {
     let mut e = Engine::new(spec(Strategy::Besd, true));
     let s = e.suggest(6, &[]).unwrap();

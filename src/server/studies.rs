@@ -16,7 +16,6 @@ use super::extract::{JsonBody, Path};
 use super::idempotency::{self, answer};
 use super::tokens::Access;
 use super::App;
-use crate::error_code::ErrorCode;
 use crate::gp::fidelity::FidelityKernel;
 use crate::rl::Task;
 use crate::service::{BudgetCost, ServiceError, Study, StudyConfig, StudySummary};
@@ -90,16 +89,14 @@ impl CreateStudy {
             checkpoints,
             task: self.task,
             fidelity_kernel: self.fidelity_kernel.unwrap_or(FidelityKernel::Auto),
-            recommend_from: match (self.strategy.unwrap_or_default(), self.recommend_from) {
-                (Strategy::Besd, given) => given.unwrap_or(RecommendFrom::default_for(checkpoints)),
-                (_, None) => RecommendFrom::Space,
-                (_, Some(_)) => {
-                    return Err(AppError::invalid(
-                        ErrorCode::InvalidSpec,
-                        "recommend_from applies to strategy besd alone",
-                    ))
-                }
-            },
+            // Only besd has the choice (`StudyConfig::spec` refuses it for the others).
+            recommend_from: self.recommend_from.unwrap_or(
+                if self.strategy.unwrap_or_default() == Strategy::Besd {
+                    RecommendFrom::default_for(checkpoints)
+                } else {
+                    RecommendFrom::Space
+                },
+            ),
         };
         config.spec()?;
         Ok(config)

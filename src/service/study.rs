@@ -40,6 +40,9 @@ pub struct StudyConfig {
 
 impl StudyConfig {
     pub fn spec(&self) -> Result<StudySpec, SpecError> {
+        if self.strategy != Strategy::Besd && !self.recommend_from.is_space() {
+            return Err(SpecError::RecommendFromNotBesd);
+        }
         let space = Space::new(
             self.space.clone(),
             self.budgets.clone(),

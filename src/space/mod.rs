@@ -74,6 +74,8 @@ pub enum SpecError {
     UnknownBudget(u64, Vec<u64>),
     #[error("initial_design must be between 1 and 10000, got {0}")]
     BadInitialDesign(usize),
+    #[error("recommend_from applies to strategy besd alone")]
+    RecommendFromNotBesd,
 }
 
 /// Limits that keep the model's arithmetic finite: the GP works in θ's own units (squared
@@ -314,7 +316,7 @@ impl ToSchema for InitialDesign {}
 impl std::fmt::Display for InitialDesign {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            InitialDesign::Points(n) => write!(f, "{n} points at every budget"),
+            InitialDesign::Points(n) => write!(f, "{n}"),
             InitialDesign::Rule(InitialDesignRule::CostAware) => f.write_str("cost-aware"),
         }
     }

@@ -79,11 +79,12 @@ async fn a_new_study_starts_cost_aware_unless_it_names_a_size() {
     grid["name"] = json!("grid-ei");
     grid["strategy"] = json!("ei");
     grid["recommend_from"] = json!("long_runs");
-    assert_error(
-        &app.post("/studies", grid).await,
-        StatusCode::UNPROCESSABLE_ENTITY,
-        "invalid_spec",
-    );
+    let answer = app.post("/studies", grid).await;
+    assert_error(&answer, StatusCode::UNPROCESSABLE_ENTITY, "invalid_spec");
+    assert!(answer.1["error"]["message"]
+        .as_str()
+        .unwrap()
+        .contains("besd"));
     // d + 1 = 2 points, at least 3: three at τ₁, the first two at 30 and 100 as well.
     let trials = app.suggest(json!({"study": "lab", "count": 7})).await;
     let taus: Vec<u64> = trials.iter().map(|t| t["tau"].as_u64().unwrap()).collect();
