@@ -5,25 +5,13 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::{Command, Output};
 
+mod support;
+use support::read_csv;
+
 const BESD: &str = env!("CARGO_BIN_EXE_besd");
 
 fn besd(args: &[&str]) -> Output {
     Command::new(BESD).args(args).output().expect("besd runs")
-}
-
-fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
-    let text = std::fs::read_to_string(path).unwrap();
-    let mut lines = text.lines();
-    let header = lines
-        .next()
-        .unwrap()
-        .split(',')
-        .map(str::to_string)
-        .collect();
-    let rows = lines
-        .map(|l| l.split(',').map(str::to_string).collect())
-        .collect();
-    (header, rows)
 }
 
 fn bench(out: &Path, extra: &[&str]) -> String {

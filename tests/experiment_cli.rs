@@ -8,6 +8,9 @@ use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
+mod support;
+use support::read_csv;
+
 const BESD: &str = env!("CARGO_BIN_EXE_besd");
 
 fn besd(args: &[&str]) -> Output {
@@ -23,21 +26,6 @@ fn quick_gw10(out: &Path, extra: &[&str]) -> Output {
     let o = besd(&args);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     o
-}
-
-fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
-    let text = std::fs::read_to_string(path).unwrap();
-    let mut lines = text.lines();
-    let header = lines
-        .next()
-        .unwrap()
-        .split(',')
-        .map(str::to_string)
-        .collect();
-    let rows = lines
-        .map(|l| l.split(',').map(str::to_string).collect())
-        .collect();
-    (header, rows)
 }
 
 /// GW10 quick: (10 + 10) runs of 1000 interactions × 20 replications, on 10 grid points.
