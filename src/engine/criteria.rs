@@ -285,9 +285,14 @@ fn refine_iterations(n: usize) -> usize {
 
 /// Distinct θs of the points `post` holds, observed or fantasised (first-seen order).
 pub(super) fn observed_thetas(post: &Posterior) -> Vec<Vec<f64>> {
+    thetas_where(post, |_| true)
+}
+
+/// Distinct θs of the points `post` holds at the budgets `keep` takes (first-seen order).
+pub(super) fn thetas_where(post: &Posterior, keep: impl Fn(f64) -> bool) -> Vec<Vec<f64>> {
     let mut seen = std::collections::HashSet::new();
     let mut out = Vec::new();
-    for i in 0..post.n() {
+    for i in (0..post.n()).filter(|&i| keep(post.tau(i))) {
         let t = post.theta(i);
         let key: Vec<u64> = t.iter().map(|v| v.to_bits()).collect();
         if seen.insert(key) {

@@ -5,7 +5,7 @@
 use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
-use super::criteria::observed_thetas;
+use super::criteria::{observed_thetas, thetas_where};
 use super::strategies::{Acquisition, Recommends};
 use super::{BestObserved, Engine, EngineError};
 use crate::acquisition::recommend::{best_mean, Effort as RecommendEffort};
@@ -74,7 +74,11 @@ impl Engine {
                 let model = self.model_now()?;
                 let post = &model.post;
                 let long = (recommends == Recommends::ModelArgmaxLongRuns)
-                    .then(|| self.best_mean_of(post, long_runs(post, tau_max)))
+                    .then(|| {
+                        // The long runs: budgets of at least half of τ_max.
+                        let long_runs = thetas_where(post, |tau| 2.0 * tau >= tau_max);
+                        self.best_mean_of(post, long_runs)
+                    })
                     .flatten();
                 let (z, rule) = match long {
                     Some(z) => (z, RecommendationRule::PosteriorMeanArgmaxLongRuns),
@@ -197,15 +201,4 @@ impl Engine {
             })
             .map(|(_, z)| z)
     }
-}
-
-/// The distinct θs the model holds at budgets of at least half of τ_max, in the model's
-/// coordinates.
-fn long_runs(post: &Posterior, tau_max: f64) -> Vec<Vec<f64>> {
-    let mut seen = std::collections::HashSet::new();
-    (0..post.n())
-        .filter(|&i| 2.0 * post.tau(i) >= tau_max)
-        .map(|i| post.theta(i).to_vec())
-        .filter(|t| seen.insert(t.iter().map(|v| v.to_bits()).collect::<Vec<u64>>()))
-        .collect()
 }
