@@ -119,6 +119,40 @@ async fn a_recommendation_is_recorded_each_time_the_model_changes() {
 }
 
 #[tokio::test]
+async fn only_suggestions_and_the_recommendation_record_the_model() {
+    let app = spawn_app().await;
+    app.create_study("a", json!({})).await;
+    for (i, x) in [0.1, 0.5, 0.9].into_iter().enumerate() {
+        import(&app, "a", [x, 0.2 * i as f64], 100).await;
+    }
+    let id = app.store.study("a").await.unwrap().unwrap().id;
+    let stored = || async {
+        let fits = app.store.fits(id).await.unwrap().len();
+        (fits, recorded(&app, "a").await.len())
+    };
+    // Every reading route needs the fitted model; none of them stores it or θ*.
+    let point = json!([{"theta": [0.4, 0.6], "tau": 100}]);
+    for (status, body) in [
+        app.post("/predict", json!({"study": "a", "points": point}))
+            .await,
+        app.post("/acquisition", json!({"study": "a", "points": point}))
+            .await,
+        app.get("/studies/a/model").await,
+    ] {
+        assert_eq!(status, StatusCode::OK, "{body}");
+    }
+    for path in ["dashboard", "path.svg", "posterior.svg", "observations.svg"] {
+        assert_eq!(page(&app, &format!("/studies/a/{path}")).await.0, StatusCode::OK);
+    }
+    assert_eq!(stored().await, (0, 0));
+    // The recommendation records its answer and the fit behind it.
+    app.get("/recommendation?study=a").await;
+    let (fits, recommendations) = stored().await;
+    assert!(fits >= 1, "the fit the recommendation used is stored");
+    assert_eq!(recommendations, 1);
+}
+
+#[tokio::test]
 async fn a_task_study_draws_both_subgoals_of_each_recommendation() {
     let app = spawn_app().await;
     let spec = json!({
