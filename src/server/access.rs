@@ -10,7 +10,7 @@ use serde::Deserialize;
 /// What a token may do; each role may also do everything of the roles before it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Deserialize)]
 #[serde(rename_all = "snake_case")]
-pub enum Role {
+pub(crate) enum Role {
     /// GET routes, the dashboard, and the model's read-only questions (predict, acquisition).
     Read,
     /// Also suggest, observe, trial operations and creating studies.
@@ -20,9 +20,7 @@ pub enum Role {
 }
 
 impl Role {
-    pub const ALL: [Role; 3] = [Role::Read, Role::Write, Role::Admin];
-
-    pub fn as_str(self) -> &'static str {
+    pub(crate) fn as_str(self) -> &'static str {
         match self {
             Role::Read => "read",
             Role::Write => "write",
@@ -33,7 +31,7 @@ impl Role {
 
 /// Where a request names the study it touches, for tokens limited to a name prefix.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Scope {
+pub(crate) enum Scope {
     /// No study: open to every token of the role, e.g. /openapi.yaml.
     Server,
     /// Every study at once (/metrics): only a token without a prefix.
@@ -58,8 +56,8 @@ pub struct Rule {
     pub method: &'static str,
     pub route: &'static str,
     /// `None`: anyone, token or not.
-    pub role: Option<Role>,
-    pub scope: Scope,
+    pub(crate) role: Option<Role>,
+    pub(crate) scope: Scope,
 }
 
 const fn rule(method: &'static str, route: &'static str, role: Role, scope: Scope) -> Rule {
@@ -118,7 +116,7 @@ pub const RULES: &[Rule] = &[
 ];
 
 /// The rule for a request; HEAD follows GET. Unknown routes (and no route at all) need admin.
-pub fn rule_for(method: &Method, route: Option<&str>) -> Rule {
+pub(crate) fn rule_for(method: &Method, route: Option<&str>) -> Rule {
     let method = if method == Method::HEAD {
         "GET"
     } else {
@@ -140,7 +138,7 @@ pub fn rule_for(method: &Method, route: Option<&str>) -> Rule {
 }
 
 /// The value of the segment that `{param}` stands for in `route`, read from `path`.
-pub fn path_param<'a>(route: &str, path: &'a str, param: &str) -> Option<&'a str> {
+pub(crate) fn path_param<'a>(route: &str, path: &'a str, param: &str) -> Option<&'a str> {
     let wanted = format!("{{{param}}}");
     route
         .split('/')
@@ -150,7 +148,7 @@ pub fn path_param<'a>(route: &str, path: &'a str, param: &str) -> Option<&'a str
 }
 
 /// The value of `name` in the query of `uri`, decoded as the handlers' `Query` decodes it.
-pub fn query_param(uri: &Uri, name: &str) -> Option<String> {
+pub(crate) fn query_param(uri: &Uri, name: &str) -> Option<String> {
     let Query(pairs) = Query::<Vec<(String, String)>>::try_from_uri(uri).ok()?;
     pairs.into_iter().find(|(k, _)| k == name).map(|(_, v)| v)
 }

@@ -13,29 +13,29 @@ use super::extract::JsonBody;
 use super::App;
 use crate::error_code::ErrorCode;
 
-pub fn router() -> Router<App> {
+pub(crate) fn router() -> Router<App> {
     Router::new().route("/admin/backup", post(backup))
 }
 
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
-pub struct BackupRequest {
+pub(crate) struct BackupRequest {
     /// The copy's file name in the backup directory: 1 to 128 of A-Z a-z 0-9 . _ -, not
     /// starting with a dot (default `besd-<UTC time>.db`).
     #[schema(pattern = "^[A-Za-z0-9_-][A-Za-z0-9._-]{0,127}$")]
-    pub name: Option<String>,
+    pub(crate) name: Option<String>,
 }
 
 /// What the backup wrote.
 #[derive(Debug, Serialize, ToSchema)]
-pub struct BackupReport {
+pub(crate) struct BackupReport {
     /// Where the copy is, on the server's machine.
-    pub path: String,
-    pub bytes: u64,
+    pub(crate) path: String,
+    pub(crate) bytes: u64,
     /// Always `ok`: a copy that fails `PRAGMA integrity_check` is an error instead.
-    pub integrity: String,
-    pub studies: i64,
-    pub observations: i64,
+    pub(crate) integrity: String,
+    pub(crate) studies: i64,
+    pub(crate) observations: i64,
 }
 
 fn file_name(name: Option<String>) -> Result<String, AppError> {
@@ -75,7 +75,7 @@ fn file_name(name: Option<String>) -> Result<String, AppError> {
         (status = 503, description = "storage unavailable: the copy could not be written or checked", body = ErrorBody),
     ),
     security((), ("bearer" = [])))]
-pub async fn backup(
+pub(crate) async fn backup(
     State(app): State<App>,
     body: Option<JsonBody<Option<BackupRequest>>>,
 ) -> Result<(axum::http::StatusCode, Json<BackupReport>), AppError> {

@@ -31,7 +31,11 @@ fn forbidden(message: String) -> Response {
     AppError::new(StatusCode::FORBIDDEN, ErrorCode::Forbidden, message).into_response()
 }
 
-pub async fn require_token(State(app): State<App>, mut request: Request, next: Next) -> Response {
+pub(crate) async fn require_token(
+    State(app): State<App>,
+    mut request: Request,
+    next: Next,
+) -> Response {
     let route = request
         .extensions()
         .get::<MatchedPath>()

@@ -7,14 +7,14 @@ use sha2::{Digest, Sha256};
 use subtle::ConstantTimeEq;
 
 /// The session cookie's name.
-pub const COOKIE: &str = "besd_session";
+pub(crate) const COOKIE: &str = "besd_session";
 
-pub fn digest(token: &str) -> [u8; 32] {
+pub(crate) fn digest(token: &str) -> [u8; 32] {
     Sha256::digest(token.as_bytes()).into()
 }
 
 /// The cookie's value: derived from the token, so the token itself never sits in a browser.
-pub fn session_value(token_digest: &[u8; 32]) -> String {
+pub(crate) fn session_value(token_digest: &[u8; 32]) -> String {
     let mut material = b"besd session cookie\n".to_vec();
     material.extend_from_slice(token_digest);
     let mac: [u8; 32] = Sha256::digest(&material).into();
@@ -22,7 +22,7 @@ pub fn session_value(token_digest: &[u8; 32]) -> String {
 }
 
 /// Whether the request carries the session cookie of this server's token.
-pub fn session_cookie_ok(token_digest: &[u8; 32], headers: &HeaderMap) -> bool {
+pub(crate) fn session_cookie_ok(token_digest: &[u8; 32], headers: &HeaderMap) -> bool {
     let expected = session_value(token_digest);
     headers
         .get_all(header::COOKIE)

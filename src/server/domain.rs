@@ -11,10 +11,10 @@ use crate::space::{ParamValue, Params, StudySpec};
 
 /// `[A-Za-z0-9._-]{1,64}`, and neither `.` nor `..`.
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
-pub struct StudyName(String);
+pub(crate) struct StudyName(String);
 
 impl StudyName {
-    pub fn parse(name: &str) -> Result<Self, AppError> {
+    pub(crate) fn parse(name: &str) -> Result<Self, AppError> {
         let allowed = |c: char| c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-');
         if (1..=64).contains(&name.len())
             && name.chars().all(allowed)
@@ -30,21 +30,21 @@ impl StudyName {
         }
     }
 
-    pub fn as_str(&self) -> &str {
+    pub(crate) fn as_str(&self) -> &str {
         &self.0
     }
 }
 
 /// A design point of a study: θ valid for its space (numeric form), τ one of its budgets.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Point {
-    pub theta: Vec<f64>,
-    pub tau: u64,
+pub(crate) struct Point {
+    pub(crate) theta: Vec<f64>,
+    pub(crate) tau: u64,
 }
 
 impl Point {
     /// θ from `theta` or `params` (exactly one), and τ.
-    pub fn parse(
+    pub(crate) fn parse(
         spec: &StudySpec,
         theta: Option<Vec<ParamValue>>,
         params: Option<Params>,
@@ -58,15 +58,15 @@ impl Point {
 
 /// Scores are finite and |y| ≤ 1e12; variances finite and ≥ 0.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Score {
-    pub y: f64,
-    pub y_var: Option<f64>,
+pub(crate) struct Score {
+    pub(crate) y: f64,
+    pub(crate) y_var: Option<f64>,
 }
 
-pub const MAX_ABS_Y: f64 = 1e12;
+pub(crate) const MAX_ABS_Y: f64 = 1e12;
 
 impl Score {
-    pub fn parse(y: f64, y_var: Option<f64>) -> Result<Self, AppError> {
+    pub(crate) fn parse(y: f64, y_var: Option<f64>) -> Result<Self, AppError> {
         if !(y.is_finite() && y.abs() <= MAX_ABS_Y) {
             return Err(AppError::invalid(
                 ErrorCode::InvalidY,
@@ -86,7 +86,7 @@ impl Score {
 }
 
 /// Lease lengths in seconds: 1 s to a year.
-pub fn parse_lease(seconds: u64) -> Result<i64, AppError> {
+pub(crate) fn parse_lease(seconds: u64) -> Result<i64, AppError> {
     if (1..=365 * 24 * 3600).contains(&seconds) {
         Ok(seconds as i64)
     } else {
@@ -98,7 +98,7 @@ pub fn parse_lease(seconds: u64) -> Result<i64, AppError> {
 }
 
 /// A worker's name: 1 to 200 characters.
-pub fn parse_worker(worker: Option<String>) -> Result<Option<String>, AppError> {
+pub(crate) fn parse_worker(worker: Option<String>) -> Result<Option<String>, AppError> {
     match worker {
         Some(w) if w.is_empty() || w.chars().count() > 200 => Err(AppError::invalid(
             ErrorCode::InvalidWorker,
@@ -109,7 +109,7 @@ pub fn parse_worker(worker: Option<String>) -> Result<Option<String>, AppError> 
 }
 
 /// RFC 3339 (UTC) for a time stored as Unix milliseconds.
-pub fn rfc3339(ms: i64) -> String {
+pub(crate) fn rfc3339(ms: i64) -> String {
     OffsetDateTime::from_unix_timestamp_nanos(ms as i128 * 1_000_000)
         .ok()
         .and_then(|t| t.format(&Rfc3339).ok())

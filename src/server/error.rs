@@ -16,28 +16,28 @@ use crate::space::SpecError;
 use crate::store::StoreError;
 
 #[derive(Debug, Clone)]
-pub struct AppError {
-    pub status: StatusCode,
-    pub code: ErrorCode,
-    pub message: String,
+pub(crate) struct AppError {
+    pub(crate) status: StatusCode,
+    pub(crate) code: ErrorCode,
+    pub(crate) message: String,
 }
 
 /// The body of every error answer.
 #[derive(Debug, Serialize, ToSchema)]
-pub struct ErrorBody {
-    pub error: ErrorDetail,
+pub(crate) struct ErrorBody {
+    pub(crate) error: ErrorDetail,
 }
 
 #[derive(Debug, Serialize, ToSchema)]
-pub struct ErrorDetail {
+pub(crate) struct ErrorDetail {
     /// A stable snake_case identifier, e.g. `invalid_theta`, `study_not_found`.
-    pub code: String,
+    pub(crate) code: String,
     /// What went wrong and why, for a person.
-    pub message: String,
+    pub(crate) message: String,
 }
 
 impl AppError {
-    pub fn new(status: StatusCode, code: ErrorCode, message: impl Into<String>) -> Self {
+    pub(crate) fn new(status: StatusCode, code: ErrorCode, message: impl Into<String>) -> Self {
         AppError {
             status,
             code,
@@ -45,23 +45,23 @@ impl AppError {
         }
     }
 
-    pub fn bad_request(code: ErrorCode, message: impl Into<String>) -> Self {
+    pub(crate) fn bad_request(code: ErrorCode, message: impl Into<String>) -> Self {
         Self::new(StatusCode::BAD_REQUEST, code, message)
     }
 
-    pub fn not_found(code: ErrorCode, message: impl Into<String>) -> Self {
+    pub(crate) fn not_found(code: ErrorCode, message: impl Into<String>) -> Self {
         Self::new(StatusCode::NOT_FOUND, code, message)
     }
 
-    pub fn conflict(code: ErrorCode, message: impl Into<String>) -> Self {
+    pub(crate) fn conflict(code: ErrorCode, message: impl Into<String>) -> Self {
         Self::new(StatusCode::CONFLICT, code, message)
     }
 
-    pub fn invalid(code: ErrorCode, message: impl Into<String>) -> Self {
+    pub(crate) fn invalid(code: ErrorCode, message: impl Into<String>) -> Self {
         Self::new(StatusCode::UNPROCESSABLE_ENTITY, code, message)
     }
 
-    pub fn internal(message: impl Into<String>) -> Self {
+    pub(crate) fn internal(message: impl Into<String>) -> Self {
         Self::new(
             StatusCode::INTERNAL_SERVER_ERROR,
             ErrorCode::Internal,
@@ -150,7 +150,7 @@ impl AppError {
     /// What the client sees. A server-side failure shows only its kind and the request id to
     /// quote: its details may name files, SQL or internals, so they go to the log, whose
     /// lines carry the same id.
-    pub fn body(self) -> ErrorBody {
+    pub(crate) fn body(self) -> ErrorBody {
         let message = if self.status.is_server_error() {
             tracing::error!(code = self.code.as_str(), detail = %self.message, "request failed");
             public_message(self.code, &self.message)
@@ -203,7 +203,7 @@ impl IntoResponse for AppError {
 }
 
 /// Unknown route.
-pub async fn no_route(method: axum::http::Method, uri: axum::http::Uri) -> AppError {
+pub(crate) async fn no_route(method: axum::http::Method, uri: axum::http::Uri) -> AppError {
     AppError::not_found(
         ErrorCode::RouteNotFound,
         format!("no route {method} {}", uri.path()),
@@ -211,7 +211,7 @@ pub async fn no_route(method: axum::http::Method, uri: axum::http::Uri) -> AppEr
 }
 
 /// Known route, wrong method (axum adds the Allow header).
-pub async fn wrong_method(method: axum::http::Method, uri: axum::http::Uri) -> AppError {
+pub(crate) async fn wrong_method(method: axum::http::Method, uri: axum::http::Uri) -> AppError {
     AppError::new(
         StatusCode::METHOD_NOT_ALLOWED,
         ErrorCode::MethodNotAllowed,

@@ -17,7 +17,7 @@ use super::App;
 use crate::service::read_export;
 use crate::store::StudyExport;
 
-pub fn router() -> Router<App> {
+pub(crate) fn router() -> Router<App> {
     Router::new()
         .route("/studies/{name}/export", get(export))
         .route("/studies/import", post(import))
@@ -34,7 +34,7 @@ pub fn router() -> Router<App> {
         (status = 503, description = "storage unavailable", body = ErrorBody),
     ),
     security((), ("bearer" = [])))]
-pub async fn export(
+pub(crate) async fn export(
     State(app): State<App>,
     Path(name): Path<String>,
 ) -> Result<Json<StudyExport>, AppError> {
@@ -45,7 +45,7 @@ pub async fn export(
 #[derive(Debug, Deserialize, IntoParams)]
 #[serde(deny_unknown_fields)]
 #[into_params(parameter_in = Query)]
-pub struct ImportQuery {
+pub(crate) struct ImportQuery {
     /// The name to import under (default: the document's `name`).
     name: Option<String>,
 }
@@ -63,7 +63,7 @@ pub struct ImportQuery {
         (status = 503, description = "storage unavailable", body = ErrorBody),
     ),
     security((), ("bearer" = [])))]
-pub async fn import(
+pub(crate) async fn import(
     State(app): State<App>,
     Query(query): Query<ImportQuery>,
     body: JsonBody<Value>,

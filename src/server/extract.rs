@@ -11,12 +11,12 @@ use serde_json::Value;
 use super::error::AppError;
 
 /// Request bodies above this are refused with 413.
-pub const MAX_BODY: usize = 1 << 20;
+pub(crate) const MAX_BODY: usize = 1 << 20;
 
 /// A JSON body parsed into `T`, and the JSON value it came from.
-pub struct JsonBody<T> {
-    pub value: T,
-    pub raw: Value,
+pub(crate) struct JsonBody<T> {
+    pub(crate) value: T,
+    pub(crate) raw: Value,
 }
 
 fn is_json(content_type: &str) -> bool {
@@ -104,9 +104,9 @@ impl<S: Send + Sync, T: DeserializeOwned> OptionalFromRequest<S> for JsonBody<T>
 /// Path parameters; a value that does not parse names no resource (404).
 #[derive(FromRequestParts)]
 #[from_request(via(axum::extract::Path), rejection(AppError))]
-pub struct Path<T>(pub T);
+pub(crate) struct Path<T>(pub(crate) T);
 
 /// Query parameters; an unknown or ill-typed one is 422.
 #[derive(FromRequestParts)]
 #[from_request(via(axum::extract::Query), rejection(AppError))]
-pub struct Query<T>(pub T);
+pub(crate) struct Query<T>(pub(crate) T);

@@ -17,14 +17,14 @@ use super::error::AppError;
 use super::App;
 use crate::store::{Answer, IdemKey, Written};
 
-pub const HEADER: &str = "idempotency-key";
+pub(crate) const HEADER: &str = "idempotency-key";
 
 /// Keys whose first request is still running.
 #[derive(Default)]
-pub struct InFlight(Mutex<HashSet<(&'static str, String)>>);
+pub(crate) struct InFlight(Mutex<HashSet<(&'static str, String)>>);
 
 /// A claimed key: released when the request ends, whatever happens to it.
-pub struct Claim {
+pub(crate) struct Claim {
     key: IdemKey,
     inflight: App,
 }
@@ -41,7 +41,7 @@ impl Drop for Claim {
     }
 }
 
-pub enum Begin {
+pub(crate) enum Begin {
     /// No key: nothing to deduplicate.
     None,
     /// The key was used before: the first request's answer.
@@ -51,7 +51,7 @@ pub enum Begin {
 
 impl Begin {
     /// The key to store the effect under.
-    pub fn key(&self) -> Option<IdemKey> {
+    pub(crate) fn key(&self) -> Option<IdemKey> {
         match self {
             Begin::Claimed(claim) => Some(claim.key.clone()),
             _ => None,
@@ -76,7 +76,7 @@ fn parse_key(headers: &HeaderMap) -> Result<Option<String>, AppError> {
 
 /// Claims the request's key (if any), or answers what the key's first request did, rendered
 /// by `render` as a fresh effect would be.
-pub async fn begin<T: DeserializeOwned>(
+pub(crate) async fn begin<T: DeserializeOwned>(
     app: &App,
     route: &'static str,
     headers: &HeaderMap,
@@ -117,14 +117,14 @@ pub async fn begin<T: DeserializeOwned>(
 }
 
 /// Renders a value as the JSON answer with this status.
-pub fn answer<T: Serialize>(status: u16, value: &T) -> Answer {
+pub(crate) fn answer<T: Serialize>(status: u16, value: &T) -> Answer {
     Answer {
         status,
         body: serde_json::to_string(value).expect("answers serialise"),
     }
 }
 
-pub fn respond(answer: Answer) -> Response {
+pub(crate) fn respond(answer: Answer) -> Response {
     let status =
         axum::http::StatusCode::from_u16(answer.status).unwrap_or(axum::http::StatusCode::OK);
     let mut response = (status, answer.body).into_response();
@@ -137,7 +137,7 @@ pub fn respond(answer: Answer) -> Response {
 
 /// The response for a store write: what it did rendered, whether now or under the key
 /// before (or the answer a server from before stored).
-pub fn finish<T>(written: Written<T>, render: impl FnOnce(&T) -> Answer) -> Response {
+pub(crate) fn finish<T>(written: Written<T>, render: impl FnOnce(&T) -> Answer) -> Response {
     match written {
         Written::Fresh(value) | Written::Replay(value) => respond(render(&value)),
         Written::Answered(answer) => respond(answer),

@@ -62,14 +62,14 @@ impl Histogram {
 }
 
 #[derive(Default)]
-pub struct Metrics {
+pub(crate) struct Metrics {
     /// (route, method, status) → latency histogram (its count is the request count).
     requests: Mutex<BTreeMap<(String, String, u16), Histogram>>,
     suggest: Mutex<Histogram>,
 }
 
 impl Metrics {
-    pub fn record_suggest(&self, elapsed: Duration) {
+    pub(crate) fn record_suggest(&self, elapsed: Duration) {
         self.suggest
             .lock()
             .expect("metrics poisoned")
@@ -127,7 +127,7 @@ impl Metrics {
 }
 
 /// Times every request; the route is the matched template, so ids do not explode the labels.
-pub async fn track(State(app): State<App>, request: Request, next: Next) -> Response {
+pub(crate) async fn track(State(app): State<App>, request: Request, next: Next) -> Response {
     let route = request
         .extensions()
         .get::<MatchedPath>()
@@ -154,7 +154,7 @@ pub async fn track(State(app): State<App>, request: Request, next: Next) -> Resp
         (status = 503, description = "storage unavailable", body = super::error::ErrorBody),
     ),
     security((), ("bearer" = [])))]
-pub async fn metrics(State(app): State<App>) -> Result<Response, AppError> {
+pub(crate) async fn metrics(State(app): State<App>) -> Result<Response, AppError> {
     let sizes = app.service.sizes().await?;
     let body = app.metrics.render(&sizes);
     Ok((

@@ -18,7 +18,7 @@ use crate::engine::{ModelSnapshot, RecommendationRule};
 use crate::service::Study;
 use crate::space::{ParamValue, Params};
 
-pub fn router() -> Router<App> {
+pub(crate) fn router() -> Router<App> {
     Router::new()
         .route("/recommendation", get(recommendation))
         .route("/predict", post(predict))
@@ -32,42 +32,42 @@ const MAX_POINTS: usize = 10_000;
 #[derive(Debug, Deserialize, IntoParams)]
 #[serde(deny_unknown_fields)]
 #[into_params(parameter_in = Query)]
-pub struct RecommendationQuery {
+pub(crate) struct RecommendationQuery {
     #[param(pattern = "^[A-Za-z0-9._-]{1,64}$")]
-    pub study: String,
+    pub(crate) study: String,
 }
 
 /// The best observation, at τ_max when there is one there.
 #[derive(Debug, Serialize, ToSchema)]
-pub struct BestObservedView {
+pub(crate) struct BestObservedView {
     #[serde(flatten)]
-    pub theta: ThetaView,
-    pub tau: u64,
-    pub y: f64,
+    pub(crate) theta: ThetaView,
+    pub(crate) tau: u64,
+    pub(crate) y: f64,
 }
 
 #[derive(Debug, Serialize, ToSchema)]
-pub struct RecommendationView {
+pub(crate) struct RecommendationView {
     /// θ* = argmax (argmin when minimising) of the posterior mean at τ_max, always a valid
     /// value of every parameter.
     #[serde(flatten)]
-    pub theta: ThetaView,
+    pub(crate) theta: ThetaView,
     /// The rule that chose θ*.
-    pub rule: RecommendationRule,
+    pub(crate) rule: RecommendationRule,
     /// Posterior mean of f(θ*, τ_max) (the observed mean for hyperband and random).
-    pub mean: f64,
+    pub(crate) mean: f64,
     /// Posterior standard deviation there; null for hyperband and random.
-    pub std: Option<f64>,
+    pub(crate) std: Option<f64>,
     /// τ_max.
-    pub tau: u64,
+    pub(crate) tau: u64,
     /// Observations in the model.
-    pub n: usize,
+    pub(crate) n: usize,
     /// Total cost spent so far.
-    pub cumulative_cost: f64,
+    pub(crate) cumulative_cost: f64,
     /// The largest gain in score per unit cost one more experiment can bring (besd): a
     /// stopping signal. Null for the other strategies.
-    pub best_gain_per_cost: Option<f64>,
-    pub best_observed: Option<BestObservedView>,
+    pub(crate) best_gain_per_cost: Option<f64>,
+    pub(crate) best_observed: Option<BestObservedView>,
 }
 
 #[utoipa::path(get, operation_id = "get_recommendation", path = "/recommendation", tag = "model",
@@ -82,7 +82,7 @@ pub struct RecommendationView {
         (status = 503, description = "storage unavailable", body = ErrorBody),
     ),
     security((), ("bearer" = [])))]
-pub async fn recommendation(
+pub(crate) async fn recommendation(
     State(app): State<App>,
     Query(query): Query<RecommendationQuery>,
 ) -> Result<Json<RecommendationView>, AppError> {
@@ -110,31 +110,31 @@ pub async fn recommendation(
 /// A point (θ, τ) of the study, θ given as `theta` or as `params` (exactly one).
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
-pub struct PointIn {
+pub(crate) struct PointIn {
     /// In space order: numbers, integers for int parameters, strings for categories.
-    pub theta: Option<Vec<ParamValue>>,
+    pub(crate) theta: Option<Vec<ParamValue>>,
     /// θ keyed by parameter name.
     #[schema(value_type = Option<std::collections::BTreeMap<String, ParamValue>>)]
-    pub params: Option<Params>,
-    pub tau: u64,
+    pub(crate) params: Option<Params>,
+    pub(crate) tau: u64,
 }
 
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
-pub struct PredictRequest {
+pub(crate) struct PredictRequest {
     #[schema(pattern = "^[A-Za-z0-9._-]{1,64}$")]
-    pub study: String,
+    pub(crate) study: String,
     /// 1 to 10000 points.
     #[schema(min_items = 1, max_items = 10000)]
-    pub points: Vec<PointIn>,
+    pub(crate) points: Vec<PointIn>,
 }
 
 #[derive(Debug, Serialize, ToSchema)]
-pub struct PredictResponse {
+pub(crate) struct PredictResponse {
     /// Posterior mean of f at each point (no noise, no fantasies).
-    pub mean: Vec<f64>,
+    pub(crate) mean: Vec<f64>,
     /// Posterior variance of f at each point.
-    pub variance: Vec<f64>,
+    pub(crate) variance: Vec<f64>,
 }
 
 fn points(study: &Study, points: Vec<PointIn>) -> Result<Vec<(Vec<f64>, u64)>, AppError> {
@@ -167,7 +167,7 @@ fn points(study: &Study, points: Vec<PointIn>) -> Result<Vec<(Vec<f64>, u64)>, A
         (status = 503, description = "storage unavailable", body = ErrorBody),
     ),
     security((), ("bearer" = [])))]
-pub async fn predict(
+pub(crate) async fn predict(
     State(app): State<App>,
     body: JsonBody<PredictRequest>,
 ) -> Result<Json<PredictResponse>, AppError> {
@@ -180,24 +180,24 @@ pub async fn predict(
 
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
-pub struct AcquisitionRequest {
+pub(crate) struct AcquisitionRequest {
     #[schema(pattern = "^[A-Za-z0-9._-]{1,64}$")]
-    pub study: String,
+    pub(crate) study: String,
     /// Candidates z = (θ, τ), 1 to 10000.
     #[schema(min_items = 1, max_items = 10000)]
-    pub points: Vec<PointIn>,
+    pub(crate) points: Vec<PointIn>,
     /// Θ′ to use exactly (each θ′ valid for the space, as an array in space order or an
     /// object by name, evaluated at τ_max); default: the engine's own.
     #[schema(min_items = 1, max_items = 10000)]
-    pub discretization: Option<Vec<ThetaIn>>,
+    pub(crate) discretization: Option<Vec<ThetaIn>>,
 }
 
 #[derive(Debug, Serialize, ToSchema)]
-pub struct AcquisitionResponse {
+pub(crate) struct AcquisitionResponse {
     /// Gain in score GiS(z) of each candidate.
-    pub gis: Vec<f64>,
+    pub(crate) gis: Vec<f64>,
     /// GiS(z) / cost(τ).
-    pub gis_per_cost: Vec<f64>,
+    pub(crate) gis_per_cost: Vec<f64>,
 }
 
 #[utoipa::path(post, path = "/acquisition", tag = "model", request_body = AcquisitionRequest,
@@ -214,7 +214,7 @@ pub struct AcquisitionResponse {
         (status = 503, description = "storage unavailable", body = ErrorBody),
     ),
     security((), ("bearer" = [])))]
-pub async fn acquisition(
+pub(crate) async fn acquisition(
     State(app): State<App>,
     body: JsonBody<AcquisitionRequest>,
 ) -> Result<Json<AcquisitionResponse>, AppError> {
@@ -244,11 +244,11 @@ pub async fn acquisition(
 
 /// The fitted model and when it was fitted.
 #[derive(Debug, Serialize, ToSchema)]
-pub struct ModelView {
+pub(crate) struct ModelView {
     #[serde(flatten)]
-    pub model: ModelSnapshot,
+    pub(crate) model: ModelSnapshot,
     /// RFC 3339 time of the fit in use; null before the first fit is stored.
-    pub fitted_at: Option<String>,
+    pub(crate) fitted_at: Option<String>,
 }
 
 #[utoipa::path(get, operation_id = "get_model", path = "/studies/{name}/model", tag = "model",
@@ -262,7 +262,7 @@ pub struct ModelView {
         (status = 503, description = "storage unavailable", body = ErrorBody),
     ),
     security((), ("bearer" = [])))]
-pub async fn model(
+pub(crate) async fn model(
     State(app): State<App>,
     Path(name): Path<String>,
 ) -> Result<Json<ModelView>, AppError> {

@@ -19,13 +19,13 @@ use super::App;
 use crate::space::Space;
 use crate::store::ObservationRow;
 
-pub fn router() -> Router<App> {
+pub(crate) fn router() -> Router<App> {
     Router::new().route("/studies/{name}/observations", get(list))
 }
 
 #[derive(Debug, Clone, Copy, Default, Deserialize, ToSchema)]
 #[serde(rename_all = "lowercase")]
-pub enum Format {
+pub(crate) enum Format {
     #[default]
     Json,
     Csv,
@@ -34,34 +34,34 @@ pub enum Format {
 #[derive(Debug, Deserialize, IntoParams)]
 #[serde(deny_unknown_fields)]
 #[into_params(parameter_in = Query)]
-pub struct ObservationsQuery {
+pub(crate) struct ObservationsQuery {
     /// `json` (default) or `csv`.
     #[param(inline)]
-    pub format: Option<Format>,
+    pub(crate) format: Option<Format>,
     /// Only observations with a larger id (pagination).
-    pub after: Option<i64>,
+    pub(crate) after: Option<i64>,
     /// At most this many (default: all).
     #[param(minimum = 1)]
-    pub limit: Option<i64>,
+    pub(crate) limit: Option<i64>,
 }
 
 #[derive(Debug, Serialize, ToSchema)]
-pub struct ObservationView {
-    pub id: i64,
+pub(crate) struct ObservationView {
+    pub(crate) id: i64,
     /// The trial it answers; null for an import.
-    pub trial: Option<i64>,
+    pub(crate) trial: Option<i64>,
     #[serde(flatten)]
-    pub theta: ThetaView,
-    pub tau: u64,
-    pub y: f64,
-    pub y_var: Option<f64>,
+    pub(crate) theta: ThetaView,
+    pub(crate) tau: u64,
+    pub(crate) y: f64,
+    pub(crate) y_var: Option<f64>,
     /// RFC 3339.
-    pub created_at: String,
+    pub(crate) created_at: String,
 }
 
 #[derive(Debug, Serialize, ToSchema)]
-pub struct ObservationList {
-    pub observations: Vec<ObservationView>,
+pub(crate) struct ObservationList {
+    pub(crate) observations: Vec<ObservationView>,
 }
 
 /// A CSV field, quoted when it must be (RFC 4180).
@@ -109,7 +109,7 @@ fn csv(space: &Space, rows: &[ObservationRow]) -> String {
         (status = 503, description = "storage unavailable", body = ErrorBody),
     ),
     security((), ("bearer" = [])))]
-pub async fn list(
+pub(crate) async fn list(
     State(app): State<App>,
     Path(name): Path<String>,
     Query(query): Query<ObservationsQuery>,

@@ -21,7 +21,7 @@ use crate::service::{Observe, Study};
 use crate::space::{ParamValue, Params};
 use crate::store::{Answer, Import, ObserveResult, ResultIn};
 
-pub fn router() -> Router<App> {
+pub(crate) fn router() -> Router<App> {
     Router::new().route("/observe", post(observe))
 }
 
@@ -30,45 +30,45 @@ pub fn router() -> Router<App> {
 /// without a trial `{study, theta, tau, y, y_var?}` (an import: always a new replicate).
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
-pub struct ObserveRequest {
+pub(crate) struct ObserveRequest {
     #[schema(pattern = "^[A-Za-z0-9._-]{1,64}$")]
-    pub study: String,
-    pub trial: Option<i64>,
+    pub(crate) study: String,
+    pub(crate) trial: Option<i64>,
     /// An import's θ in space order: numbers, integers for int parameters, strings for
     /// categories (or give `params`).
-    pub theta: Option<Vec<ParamValue>>,
+    pub(crate) theta: Option<Vec<ParamValue>>,
     /// An import's θ keyed by parameter name (or give `theta`).
     #[schema(value_type = Option<std::collections::BTreeMap<String, ParamValue>>)]
-    pub params: Option<Params>,
+    pub(crate) params: Option<Params>,
     #[schema(minimum = 1)]
-    pub tau: Option<u64>,
+    pub(crate) tau: Option<u64>,
     #[schema(minimum = -1e12, maximum = 1e12)]
-    pub y: Option<f64>,
+    pub(crate) y: Option<f64>,
     /// Within-environment variance of y (≥ 0).
     #[schema(minimum = 0)]
-    pub y_var: Option<f64>,
+    pub(crate) y_var: Option<f64>,
     #[schema(min_items = 1)]
-    pub results: Option<Vec<ResultItem>>,
+    pub(crate) results: Option<Vec<ResultItem>>,
 }
 
 /// The score reached at one budget.
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
-pub struct ResultItem {
+pub(crate) struct ResultItem {
     #[schema(minimum = 1)]
-    pub tau: u64,
+    pub(crate) tau: u64,
     #[schema(minimum = -1e12, maximum = 1e12)]
-    pub y: f64,
+    pub(crate) y: f64,
     #[schema(minimum = 0)]
-    pub y_var: Option<f64>,
+    pub(crate) y_var: Option<f64>,
 }
 
 #[derive(Debug, Serialize, ToSchema)]
-pub struct ObserveResponse {
+pub(crate) struct ObserveResponse {
     /// The ids of the observations this post stands for.
-    pub observations: Vec<i64>,
+    pub(crate) observations: Vec<i64>,
     /// Observations of the study when they were stored.
-    pub n: i64,
+    pub(crate) n: i64,
 }
 
 fn form_error(message: &str) -> AppError {
@@ -166,7 +166,7 @@ fn render(result: &ObserveResult) -> Answer {
         (status = 503, description = "storage unavailable", body = ErrorBody),
     ),
     security((), ("bearer" = [])))]
-pub async fn observe(
+pub(crate) async fn observe(
     State(app): State<App>,
     headers: HeaderMap,
     body: JsonBody<ObserveRequest>,

@@ -16,7 +16,7 @@ use super::App;
 use super::{access, admin, export};
 use super::{error, health, metrics, model, observations, observe, studies, suggest, trials};
 
-pub fn router() -> Router<App> {
+pub(crate) fn router() -> Router<App> {
     Router::new().route("/openapi.yaml", get(spec))
 }
 
@@ -106,10 +106,10 @@ impl Modify for BearerScheme {
         (name = "dashboard", description = "web pages and pictures for people"),
     )
 )]
-pub struct ApiDoc;
+pub(crate) struct ApiDoc;
 
 /// The document as YAML, exactly as served at /openapi.yaml.
-pub fn yaml() -> String {
+pub(crate) fn yaml() -> String {
     ApiDoc::openapi()
         .to_yaml()
         .expect("the OpenAPI document serialises")
@@ -121,6 +121,6 @@ pub fn yaml() -> String {
         (status = 401, description = "missing or wrong bearer token", body = ErrorBody),
     ),
     security((), ("bearer" = [])))]
-pub async fn spec() -> impl IntoResponse {
+pub(crate) async fn spec() -> impl IntoResponse {
     ([(header::CONTENT_TYPE, "application/yaml")], yaml())
 }

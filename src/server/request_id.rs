@@ -12,14 +12,14 @@ use axum::middleware::Next;
 use axum::response::Response;
 use tracing::Instrument;
 
-pub const HEADER: &str = "x-request-id";
+pub(crate) const HEADER: &str = "x-request-id";
 
 /// Longer ids than this are not taken from clients: they would bloat every log line.
 const MAX_LEN: usize = 128;
 
 /// 1 to 128 of `A-Z a-z 0-9 - _ . : / + = @`: nothing that could break a log line or a header.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct RequestId(String);
+pub(crate) struct RequestId(String);
 
 tokio::task_local! {
     /// The id of the request this task is answering.
@@ -27,7 +27,7 @@ tokio::task_local! {
 }
 
 impl RequestId {
-    pub fn parse(id: &str) -> Option<RequestId> {
+    pub(crate) fn parse(id: &str) -> Option<RequestId> {
         let allowed = |b: u8| b.is_ascii_alphanumeric() || b"-_.:/+=@".contains(&b);
         ((1..=MAX_LEN).contains(&id.len()) && id.bytes().all(allowed))
             .then(|| RequestId(id.to_string()))
@@ -43,11 +43,11 @@ impl RequestId {
     }
 
     /// The id of the request being answered, if this runs inside one.
-    pub fn current() -> Option<RequestId> {
+    pub(crate) fn current() -> Option<RequestId> {
         CURRENT.try_with(RequestId::clone).ok()
     }
 
-    pub fn as_str(&self) -> &str {
+    pub(crate) fn as_str(&self) -> &str {
         &self.0
     }
 }
@@ -59,7 +59,7 @@ impl fmt::Display for RequestId {
 }
 
 /// The outermost layer: picks the id, runs the request in its span and logs the answer.
-pub async fn track(request: Request, next: Next) -> Response {
+pub(crate) async fn track(request: Request, next: Next) -> Response {
     let id = RequestId::from_client(request.headers()).unwrap_or_else(RequestId::generate);
     let span = tracing::info_span!(
         "request",

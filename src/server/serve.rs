@@ -15,11 +15,11 @@ use tokio::sync::watch;
 
 /// A request's head (request line and headers) must arrive within this; it also bounds how
 /// long an idle keep-alive connection stays open.
-pub const HEADER_READ_TIMEOUT: Duration = Duration::from_secs(30);
+pub(crate) const HEADER_READ_TIMEOUT: Duration = Duration::from_secs(30);
 
 /// Serves `router` until `shutdown` resolves, then lets open requests finish. A connection
 /// that takes longer than `header_timeout` to send a request's head is closed.
-pub async fn serve(
+pub(crate) async fn serve(
     listener: TcpListener,
     router: Router,
     header_timeout: Duration,

@@ -22,7 +22,7 @@ use crate::service::{BudgetCost, ServiceError, Study, StudyConfig, StudySummary}
 use crate::space::{Goal, InitialDesign, Param, RecommendFrom, Space, Strategy};
 use crate::store::{StudyCreated, TrialStatus};
 
-pub fn router() -> Router<App> {
+pub(crate) fn router() -> Router<App> {
     Router::new()
         .route("/studies", post(create).get(list))
         .route("/studies/{name}", get(show).delete(delete))
@@ -31,42 +31,42 @@ pub fn router() -> Router<App> {
 /// POST /studies.
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
-pub struct CreateStudy {
+pub(crate) struct CreateStudy {
     /// `[A-Za-z0-9._-]{1,64}`, not `.` or `..`.
     #[schema(pattern = "^[A-Za-z0-9._-]{1,64}$")]
-    pub name: String,
+    pub(crate) name: String,
     /// 1 to 1000 parameters with distinct names: floats, ints (each optionally on a log
     /// scale) and categories.
     #[schema(min_items = 1, max_items = 1000)]
-    pub space: Vec<Param>,
+    pub(crate) space: Vec<Param>,
     /// 1 to 1000 strictly increasing positive integers τ₁ < … < τ_max.
     #[schema(min_items = 1, max_items = 1000)]
-    pub budgets: Vec<u64>,
+    pub(crate) budgets: Vec<u64>,
     /// One cost per budget, each between 1e-12 and 1e20; defaults to the budgets.
-    pub costs: Option<Vec<f64>>,
-    pub goal: Goal,
-    pub strategy: Option<Strategy>,
+    pub(crate) costs: Option<Vec<f64>>,
+    pub(crate) goal: Goal,
+    pub(crate) strategy: Option<Strategy>,
     /// How the study starts: a number of Latin-hypercube points (1–10000), each run at every
     /// budget, or `cost_aware` (docs/acquisition.md). Left out, a new study is `cost_aware`
     /// and an existing one (the same create again) keeps its own.
-    pub initial_design: Option<InitialDesign>,
+    pub(crate) initial_design: Option<InitialDesign>,
     /// Default 0, so identical creates match.
-    pub seed: Option<u64>,
+    pub(crate) seed: Option<u64>,
     /// Default lease of a handed-out trial in seconds (default 3600; 1 s to a year).
     #[schema(minimum = 1, maximum = 31536000)]
-    pub lease_seconds: Option<u64>,
+    pub(crate) lease_seconds: Option<u64>,
     /// One run to τ_max reports every smaller budget it passes (default false).
-    pub checkpoints: Option<bool>,
-    pub task: Option<Task>,
+    pub(crate) checkpoints: Option<bool>,
+    pub(crate) task: Option<Task>,
     /// The model's budget feature: `linear` is the paper's kernel, `power` learns
     /// g(τ) = (τ/τ_max)^β, `auto` picks between them at every refit (docs/model.md). Left out,
     /// a new study gets `auto` and an existing one (the same create again) keeps its own.
-    pub fidelity_kernel: Option<FidelityKernel>,
+    pub(crate) fidelity_kernel: Option<FidelityKernel>,
     /// Where a besd study's recommendation comes from: `space` (the paper's argmax of the
     /// posterior mean at τ_max over Θ) or `long_runs` (over the θs run to at least half of
     /// τ_max). Left out, a new checkpointed study gets `long_runs`, any other `space`, and an
     /// existing one keeps its own. Only besd has the choice.
-    pub recommend_from: Option<RecommendFrom>,
+    pub(crate) recommend_from: Option<RecommendFrom>,
 }
 
 impl CreateStudy {
@@ -105,31 +105,31 @@ impl CreateStudy {
 
 /// Trials by state.
 #[derive(Debug, Clone, Default, Serialize, ToSchema)]
-pub struct TrialCounts {
-    pub queued: i64,
-    pub pending: i64,
-    pub complete: i64,
-    pub abandoned: i64,
-    pub failed: i64,
-    pub expired: i64,
+pub(crate) struct TrialCounts {
+    pub(crate) queued: i64,
+    pub(crate) pending: i64,
+    pub(crate) complete: i64,
+    pub(crate) abandoned: i64,
+    pub(crate) failed: i64,
+    pub(crate) expired: i64,
 }
 
 /// A study: its specification, its trials by state and what it has cost.
 #[derive(Debug, Clone, Serialize, ToSchema)]
-pub struct StudyView {
+pub(crate) struct StudyView {
     #[serde(flatten)]
-    pub config: StudyConfig,
+    pub(crate) config: StudyConfig,
     /// RFC 3339.
-    pub created_at: String,
-    pub n_observations: i64,
-    pub trials: TrialCounts,
+    pub(crate) created_at: String,
+    pub(crate) n_observations: i64,
+    pub(crate) trials: TrialCounts,
     /// Total cost over every budget.
-    pub cumulative_cost: f64,
-    pub cost_by_budget: Vec<BudgetCost>,
+    pub(crate) cumulative_cost: f64,
+    pub(crate) cost_by_budget: Vec<BudgetCost>,
 }
 
 impl StudyView {
-    pub fn new(summary: &StudySummary) -> Self {
+    pub(crate) fn new(summary: &StudySummary) -> Self {
         let mut trials = TrialCounts::default();
         for &(status, n) in &summary.stats.trials {
             let slot = match status {
@@ -155,8 +155,8 @@ impl StudyView {
 }
 
 #[derive(Debug, Serialize, ToSchema)]
-pub struct StudyList {
-    pub studies: Vec<StudyView>,
+pub(crate) struct StudyList {
+    pub(crate) studies: Vec<StudyView>,
 }
 
 fn render_created(created: &StudyCreated) -> crate::store::Answer {
@@ -181,7 +181,7 @@ fn render_created(created: &StudyCreated) -> crate::store::Answer {
         (status = 503, description = "storage unavailable", body = ErrorBody),
     ),
     security((), ("bearer" = [])))]
-pub async fn create(
+pub(crate) async fn create(
     State(app): State<App>,
     headers: HeaderMap,
     body: JsonBody<CreateStudy>,
@@ -226,7 +226,7 @@ pub async fn create(
         (status = 503, description = "storage unavailable", body = ErrorBody),
     ),
     security((), ("bearer" = [])))]
-pub async fn list(
+pub(crate) async fn list(
     State(app): State<App>,
     Extension(caller): Extension<Access>,
 ) -> Result<Json<StudyList>, AppError> {
@@ -249,7 +249,7 @@ pub async fn list(
         (status = 503, description = "storage unavailable", body = ErrorBody),
     ),
     security((), ("bearer" = [])))]
-pub async fn show(
+pub(crate) async fn show(
     State(app): State<App>,
     Path(name): Path<String>,
 ) -> Result<Json<StudyView>, AppError> {
@@ -267,7 +267,7 @@ pub async fn show(
         (status = 503, description = "storage unavailable", body = ErrorBody),
     ),
     security((), ("bearer" = [])))]
-pub async fn delete(
+pub(crate) async fn delete(
     State(app): State<App>,
     Path(name): Path<String>,
 ) -> Result<StatusCode, AppError> {
@@ -279,12 +279,12 @@ pub async fn delete(
     }
 }
 
-pub fn not_found(name: &str) -> AppError {
+pub(crate) fn not_found(name: &str) -> AppError {
     ServiceError::StudyNotFound(name.to_string()).into()
 }
 
 /// Names in bodies must be valid (422); then they must exist (404).
-pub async fn study_in_body(app: &App, name: &str) -> Result<Arc<Study>, AppError> {
+pub(crate) async fn study_in_body(app: &App, name: &str) -> Result<Arc<Study>, AppError> {
     let name = StudyName::parse(name)?;
     app.study(&name).await
 }

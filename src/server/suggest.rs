@@ -25,45 +25,45 @@ use crate::space::Space;
 use crate::store::{Answer, TrialRow};
 use crate::trial::TrialPhase;
 
-pub fn router() -> Router<App> {
+pub(crate) fn router() -> Router<App> {
     Router::new().route("/suggest", post(suggest))
 }
 
 /// POST /suggest.
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
-pub struct SuggestRequest {
+pub(crate) struct SuggestRequest {
     #[schema(pattern = "^[A-Za-z0-9._-]{1,64}$")]
-    pub study: String,
+    pub(crate) study: String,
     /// Who runs the trials: a worker that holds live trials gets those back first.
     #[schema(min_length = 1, max_length = 200)]
-    pub worker: Option<String>,
+    pub(crate) worker: Option<String>,
     /// How many trials (1–100, default 1).
     #[schema(minimum = 1, maximum = 100)]
-    pub count: Option<u64>,
+    pub(crate) count: Option<u64>,
     /// This call's lease instead of the study's (1 s to a year).
     #[schema(minimum = 1, maximum = 31536000)]
-    pub lease_seconds: Option<u64>,
+    pub(crate) lease_seconds: Option<u64>,
 }
 
 /// A trial to run: θ for budget τ, until the lease expires (heartbeat to extend it).
 #[derive(Debug, Serialize, ToSchema)]
-pub struct SuggestedTrial {
-    pub trial: i64,
+pub(crate) struct SuggestedTrial {
+    pub(crate) trial: i64,
     #[serde(flatten)]
-    pub theta: ThetaView,
-    pub tau: u64,
+    pub(crate) theta: ThetaView,
+    pub(crate) tau: u64,
     /// RFC 3339.
-    pub lease_expires_at: String,
-    pub phase: TrialPhase,
+    pub(crate) lease_expires_at: String,
+    pub(crate) phase: TrialPhase,
     /// The acquisition value of the trial (gain per cost for besd); absent when none.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub acquisition: Option<f64>,
+    pub(crate) acquisition: Option<f64>,
 }
 
 #[derive(Debug, Serialize, ToSchema)]
-pub struct SuggestResponse {
-    pub trials: Vec<SuggestedTrial>,
+pub(crate) struct SuggestResponse {
+    pub(crate) trials: Vec<SuggestedTrial>,
 }
 
 fn render(space: &Space, trials: &[TrialRow]) -> Answer {
@@ -104,7 +104,7 @@ fn renderer(study: &Arc<Study>) -> impl Fn(&Vec<TrialRow>) -> Answer + Send + Sy
         (status = 503, description = "storage unavailable", body = ErrorBody),
     ),
     security((), ("bearer" = [])))]
-pub async fn suggest(
+pub(crate) async fn suggest(
     State(app): State<App>,
     headers: HeaderMap,
     body: JsonBody<SuggestRequest>,

@@ -11,16 +11,16 @@ use crate::space::{ParamValue, Params, Space};
 
 /// θ as an answer gives it.
 #[derive(Debug, Clone, PartialEq, Serialize, ToSchema)]
-pub struct ThetaView {
+pub(crate) struct ThetaView {
     /// In space order: a number for a float, an integer for an int, a string for a category.
-    pub theta: Vec<ParamValue>,
+    pub(crate) theta: Vec<ParamValue>,
     /// The same values keyed by parameter name.
     #[schema(value_type = std::collections::BTreeMap<String, ParamValue>)]
-    pub params: Params,
+    pub(crate) params: Params,
 }
 
 impl ThetaView {
-    pub fn new(space: &Space, theta: &[f64]) -> ThetaView {
+    pub(crate) fn new(space: &Space, theta: &[f64]) -> ThetaView {
         ThetaView {
             theta: space.values(theta),
             params: space.params_of(theta),
@@ -31,14 +31,14 @@ impl ThetaView {
 /// One θ of a list (a discretization): the array in space order or the object by name.
 #[derive(Debug, Clone, Deserialize, ToSchema)]
 #[serde(untagged)]
-pub enum ThetaIn {
+pub(crate) enum ThetaIn {
     Values(Vec<ParamValue>),
     #[schema(value_type = std::collections::BTreeMap<String, ParamValue>)]
     Named(Params),
 }
 
 impl ThetaIn {
-    pub fn parse(self, space: &Space) -> Result<Vec<f64>, AppError> {
+    pub(crate) fn parse(self, space: &Space) -> Result<Vec<f64>, AppError> {
         Ok(match self {
             ThetaIn::Values(v) => space.theta_from_values(&v)?,
             ThetaIn::Named(p) => space.theta_from_params(&p)?,
@@ -47,7 +47,7 @@ impl ThetaIn {
 }
 
 /// The θ of a request that gives `theta` or `params`: exactly one of them.
-pub fn parse_either(
+pub(crate) fn parse_either(
     space: &Space,
     theta: Option<Vec<ParamValue>>,
     params: Option<Params>,

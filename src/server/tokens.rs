@@ -27,7 +27,7 @@ use super::credentials::{digest, session_cookie_ok};
 
 /// One accepted token.
 #[derive(Clone)]
-pub struct Token {
+pub(crate) struct Token {
     access: Access,
     digest: [u8; 32],
 }
@@ -40,27 +40,27 @@ impl std::fmt::Debug for Token {
 }
 
 impl Token {
-    pub fn digest(&self) -> &[u8; 32] {
+    pub(crate) fn digest(&self) -> &[u8; 32] {
         &self.digest
     }
 
-    pub fn access(&self) -> &Access {
+    pub(crate) fn access(&self) -> &Access {
         &self.access
     }
 }
 
 /// What the caller of one request may do, as the handlers see it.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Access {
+pub(crate) struct Access {
     /// The token's name from the file (never the token).
-    pub name: String,
-    pub role: Role,
-    pub prefix: Option<String>,
+    pub(crate) name: String,
+    pub(crate) role: Role,
+    pub(crate) prefix: Option<String>,
 }
 
 impl Access {
     /// A server without tokens: anyone may do anything.
-    pub fn anyone() -> Access {
+    pub(crate) fn anyone() -> Access {
         Access {
             name: "anyone".into(),
             role: Role::Admin,
@@ -69,12 +69,12 @@ impl Access {
     }
 
     /// Whether the study `name` is within this caller's prefix.
-    pub fn may_see(&self, name: &str) -> bool {
+    pub(crate) fn may_see(&self, name: &str) -> bool {
         self.prefix.as_deref().is_none_or(|p| name.starts_with(p))
     }
 
     /// The same caller, limited to reading (a browser's session cookie).
-    pub fn read_only(mut self) -> Access {
+    pub(crate) fn read_only(mut self) -> Access {
         self.role = self.role.min(Role::Read);
         self
     }
@@ -118,7 +118,7 @@ fn parse_hex(text: &str) -> Option<[u8; 32]> {
 
 impl Tokens {
     /// `--token`: one admin token for everything.
-    pub fn single_admin(token: &str) -> Tokens {
+    pub(crate) fn single_admin(token: &str) -> Tokens {
         Tokens(vec![Token {
             access: Access {
                 name: "admin".into(),
@@ -166,21 +166,21 @@ impl Tokens {
         Ok(Tokens(tokens))
     }
 
-    pub fn load(path: &Path) -> Result<Tokens, String> {
+    pub(crate) fn load(path: &Path) -> Result<Tokens, String> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
         Tokens::parse(&text).map_err(|e| format!("{}: {e}", path.display()))
     }
 
     /// These tokens and those of `other`.
-    pub fn and(mut self, other: Tokens) -> Tokens {
+    pub(crate) fn and(mut self, other: Tokens) -> Tokens {
         self.0.extend(other.0);
         self
     }
 
     /// The token presented, compared with every known one in constant time (all of them,
     /// always, so the time says nothing about which matched).
-    pub fn identify(&self, presented: &str) -> Option<&Token> {
+    pub(crate) fn identify(&self, presented: &str) -> Option<&Token> {
         let presented = digest(presented);
         let mut found = None;
         for token in &self.0 {
@@ -192,7 +192,7 @@ impl Tokens {
     }
 
     /// The token whose session cookie the request carries.
-    pub fn by_cookie(&self, headers: &HeaderMap) -> Option<&Token> {
+    pub(crate) fn by_cookie(&self, headers: &HeaderMap) -> Option<&Token> {
         let mut found = None;
         for token in &self.0 {
             if session_cookie_ok(&token.digest, headers) {

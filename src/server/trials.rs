@@ -24,7 +24,7 @@ use crate::space::{ParamValue, Params, Space};
 use crate::store::{Answer, LeaseChange, ObservationRow, TrialFilter, TrialRow, TrialStatus};
 use crate::trial::TrialPhase;
 
-pub fn router() -> Router<App> {
+pub(crate) fn router() -> Router<App> {
     Router::new()
         .route("/trials", post(enqueue))
         .route("/trials/{id}/heartbeat", post(heartbeat))
@@ -35,31 +35,31 @@ pub fn router() -> Router<App> {
 
 /// One result a trial reported.
 #[derive(Debug, Clone, Serialize, ToSchema)]
-pub struct TrialResult {
-    pub observation: i64,
-    pub tau: u64,
-    pub y: f64,
-    pub y_var: Option<f64>,
+pub(crate) struct TrialResult {
+    pub(crate) observation: i64,
+    pub(crate) tau: u64,
+    pub(crate) y: f64,
+    pub(crate) y_var: Option<f64>,
 }
 
 #[derive(Debug, Clone, Serialize, ToSchema)]
-pub struct TrialView {
-    pub trial: i64,
-    pub study: String,
+pub(crate) struct TrialView {
+    pub(crate) trial: i64,
+    pub(crate) study: String,
     #[serde(flatten)]
-    pub theta: ThetaView,
-    pub tau: u64,
-    pub state: TrialStatus,
-    pub phase: TrialPhase,
+    pub(crate) theta: ThetaView,
+    pub(crate) tau: u64,
+    pub(crate) state: TrialStatus,
+    pub(crate) phase: TrialPhase,
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub acquisition: Option<f64>,
-    pub worker: Option<String>,
+    pub(crate) acquisition: Option<f64>,
+    pub(crate) worker: Option<String>,
     /// RFC 3339; null unless handed out and not finished.
-    pub lease_expires_at: Option<String>,
-    pub reason: Option<String>,
-    pub created_at: String,
-    pub updated_at: String,
-    pub results: Vec<TrialResult>,
+    pub(crate) lease_expires_at: Option<String>,
+    pub(crate) reason: Option<String>,
+    pub(crate) created_at: String,
+    pub(crate) updated_at: String,
+    pub(crate) results: Vec<TrialResult>,
 }
 
 impl TrialView {
@@ -101,16 +101,16 @@ impl TrialView {
 /// POST /trials: a trial the user chose; the next /suggest hands it out first.
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
-pub struct EnqueueRequest {
+pub(crate) struct EnqueueRequest {
     #[schema(pattern = "^[A-Za-z0-9._-]{1,64}$")]
-    pub study: String,
+    pub(crate) study: String,
     /// In space order: numbers, integers for int parameters, strings for categories (or give
     /// `params`).
-    pub theta: Option<Vec<ParamValue>>,
+    pub(crate) theta: Option<Vec<ParamValue>>,
     /// θ keyed by parameter name (or give `theta`).
     #[schema(value_type = Option<std::collections::BTreeMap<String, ParamValue>>)]
-    pub params: Option<Params>,
-    pub tau: u64,
+    pub(crate) params: Option<Params>,
+    pub(crate) tau: u64,
 }
 
 /// The answer's renderer, which needs the study's space for θ's wire form.
@@ -133,7 +133,7 @@ fn render_enqueued(study: &Arc<Study>) -> impl Fn(&TrialRow) -> Answer + Send + 
         (status = 503, description = "storage unavailable", body = ErrorBody),
     ),
     security((), ("bearer" = [])))]
-pub async fn enqueue(
+pub(crate) async fn enqueue(
     State(app): State<App>,
     headers: HeaderMap,
     body: JsonBody<EnqueueRequest>,
@@ -175,7 +175,7 @@ async fn change(app: &App, id: i64, change: LeaseChange) -> Result<Json<TrialVie
         (status = 503, description = "storage unavailable", body = ErrorBody),
     ),
     security((), ("bearer" = [])))]
-pub async fn heartbeat(
+pub(crate) async fn heartbeat(
     State(app): State<App>,
     Path(id): Path<i64>,
 ) -> Result<Json<TrialView>, AppError> {
@@ -192,7 +192,7 @@ pub async fn heartbeat(
         (status = 503, description = "storage unavailable", body = ErrorBody),
     ),
     security((), ("bearer" = [])))]
-pub async fn abandon(
+pub(crate) async fn abandon(
     State(app): State<App>,
     Path(id): Path<i64>,
 ) -> Result<Json<TrialView>, AppError> {
@@ -202,10 +202,10 @@ pub async fn abandon(
 /// The body is optional: a bare POST fails the trial without a reason.
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
-pub struct FailRequest {
+pub(crate) struct FailRequest {
     /// Why the run failed (at most 2000 characters).
     #[schema(max_length = 2000)]
-    pub reason: Option<String>,
+    pub(crate) reason: Option<String>,
 }
 
 #[utoipa::path(post, operation_id = "fail_trial", path = "/trials/{id}/fail", tag = "trials", request_body = Option<FailRequest>,
@@ -222,7 +222,7 @@ pub struct FailRequest {
         (status = 503, description = "storage unavailable", body = ErrorBody),
     ),
     security((), ("bearer" = [])))]
-pub async fn fail(
+pub(crate) async fn fail(
     State(app): State<App>,
     Path(id): Path<i64>,
     body: Option<JsonBody<Option<FailRequest>>>,
@@ -241,19 +241,19 @@ pub async fn fail(
 #[derive(Debug, Deserialize, IntoParams)]
 #[serde(deny_unknown_fields)]
 #[into_params(parameter_in = Query)]
-pub struct TrialsQuery {
+pub(crate) struct TrialsQuery {
     /// Only trials in this state.
-    pub state: Option<TrialStatus>,
+    pub(crate) state: Option<TrialStatus>,
     /// Only trials with a larger id (pagination).
-    pub after: Option<i64>,
+    pub(crate) after: Option<i64>,
     /// At most this many (1–10000, default 1000).
     #[param(minimum = 1, maximum = 10000)]
-    pub limit: Option<i64>,
+    pub(crate) limit: Option<i64>,
 }
 
 #[derive(Debug, Serialize, ToSchema)]
-pub struct TrialList {
-    pub trials: Vec<TrialView>,
+pub(crate) struct TrialList {
+    pub(crate) trials: Vec<TrialView>,
 }
 
 #[utoipa::path(get, operation_id = "list_trials", path = "/studies/{name}/trials", tag = "trials",
@@ -266,7 +266,7 @@ pub struct TrialList {
         (status = 503, description = "storage unavailable", body = ErrorBody),
     ),
     security((), ("bearer" = [])))]
-pub async fn list(
+pub(crate) async fn list(
     State(app): State<App>,
     Path(name): Path<String>,
     Query(query): Query<TrialsQuery>,

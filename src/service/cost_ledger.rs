@@ -13,12 +13,12 @@ use crate::store::{ObservationRow, StudyStats};
 
 /// What one budget has cost so far.
 #[derive(Debug, Clone, Serialize, ToSchema)]
-pub struct BudgetCost {
-    pub tau: u64,
-    pub unit_cost: f64,
-    pub completed_trials: i64,
-    pub imports: i64,
-    pub cost: f64,
+pub(crate) struct BudgetCost {
+    pub(crate) tau: u64,
+    pub(crate) unit_cost: f64,
+    pub(crate) completed_trials: i64,
+    pub(crate) imports: i64,
+    pub(crate) cost: f64,
 }
 
 /// What is charged, and at which budget.
@@ -43,7 +43,7 @@ impl Charge {
 
 /// The study's spending per budget.
 #[derive(Debug, Clone)]
-pub struct CostLedger {
+pub(crate) struct CostLedger {
     by_budget: Vec<BudgetCost>,
 }
 
@@ -83,7 +83,7 @@ impl CostLedger {
     }
 
     /// The ledger of a study's summary counts.
-    pub fn from_stats(study: &Study, stats: &StudyStats) -> CostLedger {
+    pub(crate) fn from_stats(study: &Study, stats: &StudyStats) -> CostLedger {
         let mut ledger = CostLedger::empty(study);
         for &(tau, n) in &stats.completed_by_tau {
             ledger.charge(Charge::CompletedTrial(tau), n);
@@ -95,17 +95,17 @@ impl CostLedger {
     }
 
     /// Total cost over every budget.
-    pub fn total(&self) -> f64 {
+    pub(crate) fn total(&self) -> f64 {
         self.by_budget.iter().map(|b| b.cost).sum()
     }
 
-    pub fn by_budget(&self) -> &[BudgetCost] {
+    pub(crate) fn by_budget(&self) -> &[BudgetCost] {
         &self.by_budget
     }
 
     /// The cost after each prefix of the history (`out[k]`: spent by the first k
     /// observations); `trial_tau` maps each trial to its budget.
-    pub fn after_each(
+    pub(crate) fn after_each(
         study: &Study,
         observations: &[ObservationRow],
         trial_tau: &HashMap<i64, u64>,

@@ -23,12 +23,12 @@ struct Slot {
 }
 
 #[derive(Default)]
-pub struct Engines {
+pub(crate) struct Engines {
     slots: Mutex<HashMap<i64, Arc<AsyncMutex<Slot>>>>,
 }
 
 /// Exclusive use of one study's engine.
-pub struct EngineGuard {
+pub(crate) struct EngineGuard {
     slot: OwnedMutexGuard<Slot>,
     study: Arc<Study>,
     store: Store,
@@ -38,7 +38,7 @@ pub struct EngineGuard {
 const PAGE: i64 = 10_000;
 
 impl Engines {
-    pub async fn lock(&self, study: &Arc<Study>, store: &Store) -> EngineGuard {
+    pub(crate) async fn lock(&self, study: &Arc<Study>, store: &Store) -> EngineGuard {
         let slot = {
             let mut slots = self.slots.lock().expect("engine map poisoned");
             slots.entry(study.id).or_default().clone()
@@ -50,7 +50,7 @@ impl Engines {
         }
     }
 
-    pub fn forget(&self, study_id: i64) {
+    pub(crate) fn forget(&self, study_id: i64) {
         self.slots
             .lock()
             .expect("engine map poisoned")
@@ -110,7 +110,7 @@ impl EngineGuard {
 
     /// Runs CPU work on the engine on the model pool, off the async runtime. It writes
     /// nothing: fits the work makes wait in the engine for the next `save_model`.
-    pub async fn run<R, F>(&mut self, work: F) -> ServiceResult<R>
+    pub(crate) async fn run<R, F>(&mut self, work: F) -> ServiceResult<R>
     where
         R: Send + 'static,
         F: FnOnce(&mut Engine) -> Result<R, EngineError> + Send + 'static,
@@ -134,7 +134,7 @@ impl EngineGuard {
     /// from (seed, n)), so one that waits here until the next save is remade identically
     /// by a server restarted in between: saving them spares the refit, it is not what makes
     /// a restarted server answer the same.
-    pub async fn save_model(&mut self) -> ServiceResult<()> {
+    pub(crate) async fn save_model(&mut self) -> ServiceResult<()> {
         self.sync().await?;
         let mut engine = self.slot.engine.take().expect("synced");
         let recorded = self.slot.recorded;

@@ -6,7 +6,7 @@ use crate::space::SpecError;
 use crate::store::StoreError;
 
 #[derive(Debug, Clone, thiserror::Error)]
-pub enum ServiceError {
+pub(crate) enum ServiceError {
     #[error(transparent)]
     Store(#[from] StoreError),
     #[error(transparent)]
@@ -20,4 +20,4 @@ pub enum ServiceError {
     Internal(String),
 }
 
-pub type ServiceResult<T> = Result<T, ServiceError>;
+pub(crate) type ServiceResult<T> = Result<T, ServiceError>;

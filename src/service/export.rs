@@ -20,7 +20,7 @@ fn refused(message: String) -> ServiceError {
 }
 
 /// The document, read from JSON: a foreign format or version is refused before its contents.
-pub fn read_export(doc: &Value) -> ServiceResult<StudyExport> {
+pub(crate) fn read_export(doc: &Value) -> ServiceResult<StudyExport> {
     let (format, version) = (&doc["format"], &doc["version"]);
     if format.as_str() != Some(EXPORT_FORMAT) || version.as_u64() != Some(EXPORT_VERSION) {
         return Err(StoreError::Invalid {
@@ -129,7 +129,7 @@ fn check(doc: &StudyExport, name: &str) -> ServiceResult<String> {
 
 impl Service {
     /// The study as one document: its rows as stored.
-    pub async fn export(&self, name: &str) -> ServiceResult<StudyExport> {
+    pub(crate) async fn export(&self, name: &str) -> ServiceResult<StudyExport> {
         self.store
             .export_study(name)
             .await?
@@ -139,7 +139,11 @@ impl Service {
     /// Recreates an exported study as `name` (the document's own name by default); the
     /// history, trials, fits and recommendations come back as they were, so the study answers
     /// as it did. Returns the name it now has.
-    pub async fn import(&self, doc: StudyExport, name: Option<String>) -> ServiceResult<String> {
+    pub(crate) async fn import(
+        &self,
+        doc: StudyExport,
+        name: Option<String>,
+    ) -> ServiceResult<String> {
         let name = name.unwrap_or_else(|| doc.name.clone());
         let spec = check(&doc, &name)?;
         self.store.import_study(name.clone(), spec, doc).await?;

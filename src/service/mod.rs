@@ -4,7 +4,7 @@
 //! a request, calls one of them and renders its answer; the experiment runner and tests drive
 //! one without HTTP.
 //!
-//! Saving the model is an explicit step ([`Service::save_model`]): it stores the fits the
+//! Saving the model is an explicit step (`EngineGuard::save_model`): it stores the fits the
 //! engine made and, when the model changed, what it now recommends. The operations that hand
 //! out or report the recommended design run it (`suggest`, `recommend`); the model's other
 //! answers (`predict`, `acquisition`, `model`, the dashboard's pictures) only read, and a fit
@@ -15,7 +15,7 @@ mod engines;
 mod error;
 mod export;
 mod model;
-pub mod model_pool;
+pub(crate) mod model_pool;
 mod observe;
 mod studies;
 mod study;
@@ -28,14 +28,14 @@ use std::collections::HashMap;
 use std::sync::{Arc, RwLock};
 use std::time::Duration;
 
-pub use cost_ledger::{BudgetCost, CostLedger};
-pub use error::{ServiceError, ServiceResult};
-pub use export::read_export;
-pub use model::{RecommendationReport, StudyHistory};
-pub use observe::Observe;
-pub use studies::StudySummary;
-pub use study::{Study, StudyConfig};
-pub use trials::{Suggested, TrialWithResults};
+pub(crate) use cost_ledger::{BudgetCost, CostLedger};
+pub(crate) use error::{ServiceError, ServiceResult};
+pub(crate) use export::read_export;
+pub(crate) use model::StudyHistory;
+pub(crate) use observe::Observe;
+pub(crate) use studies::StudySummary;
+pub(crate) use study::{Study, StudyConfig};
+pub(crate) use trials::TrialWithResults;
 
 use engines::Engines;
 
@@ -70,12 +70,12 @@ impl Service {
     }
 
     /// Finishes the queued writes and closes the database.
-    pub async fn close(&self) {
+    pub(crate) async fn close(&self) {
         self.store.close().await;
     }
 
     /// The study, from memory or the database.
-    pub async fn study(&self, name: &str) -> ServiceResult<Arc<Study>> {
+    pub(crate) async fn study(&self, name: &str) -> ServiceResult<Arc<Study>> {
         if let Some(study) = self.studies.read().expect("poisoned").get(name) {
             return Ok(study.clone());
         }
@@ -101,7 +101,7 @@ impl Service {
     }
 
     /// What already happened under an Idempotency-Key (refused when the body differs).
-    pub async fn replay<T: serde::de::DeserializeOwned>(
+    pub(crate) async fn replay<T: serde::de::DeserializeOwned>(
         &self,
         key: &IdemKey,
     ) -> ServiceResult<Option<Written<T>>> {
@@ -109,17 +109,17 @@ impl Service {
     }
 
     /// A consistent copy of the database at `out` (which must not exist), taken while serving.
-    pub async fn backup(&self, out: &std::path::Path) -> ServiceResult<Backup> {
+    pub(crate) async fn backup(&self, out: &std::path::Path) -> ServiceResult<Backup> {
         Ok(self.store.backup(out).await?)
     }
 
     /// Observations over every study.
-    pub async fn sizes(&self) -> ServiceResult<Sizes> {
+    pub(crate) async fn sizes(&self) -> ServiceResult<Sizes> {
         Ok(self.store.sizes().await?)
     }
 
     /// Forgets expired Idempotency-Key answers every `period`, until dropped.
-    pub async fn purge_idempotency_every(&self, period: Duration) {
+    pub(crate) async fn purge_idempotency_every(&self, period: Duration) {
         let mut tick = tokio::time::interval(period);
         loop {
             tick.tick().await;

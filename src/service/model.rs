@@ -13,32 +13,32 @@ const PAGE: i64 = 10_000;
 
 /// The recommendation and what the study has spent to reach it.
 #[derive(Debug, Clone)]
-pub struct RecommendationReport {
-    pub recommendation: Recommendation,
-    pub cumulative_cost: f64,
+pub(crate) struct RecommendationReport {
+    pub(crate) recommendation: Recommendation,
+    pub(crate) cumulative_cost: f64,
 }
 
 /// Everything a study's pictures show, read once.
 #[derive(Debug, Clone)]
-pub struct StudyHistory {
-    pub summary: StudySummary,
-    pub observations: Vec<ObservationRow>,
+pub(crate) struct StudyHistory {
+    pub(crate) summary: StudySummary,
+    pub(crate) observations: Vec<ObservationRow>,
     /// `cost_after[k]`: the cost spent by the first k observations.
-    pub cost_after: Vec<f64>,
-    pub recommendations: Vec<RecommendationRow>,
+    pub(crate) cost_after: Vec<f64>,
+    pub(crate) recommendations: Vec<RecommendationRow>,
 }
 
 impl StudyHistory {
     /// The cost spent once the model held `n` observations.
-    pub fn cost_at(&self, n: usize) -> f64 {
+    pub(crate) fn cost_at(&self, n: usize) -> f64 {
         self.cost_after[n.min(self.cost_after.len() - 1)]
     }
 }
 
 impl Service {
     /// Runs `work` on the study's engine, brought up to date, on the model pool. It saves
-    /// nothing (see [`Service::save_model`]).
-    pub async fn with_model<R, F>(&self, study: &Arc<Study>, work: F) -> ServiceResult<R>
+    /// nothing (see `EngineGuard::save_model`).
+    pub(crate) async fn with_model<R, F>(&self, study: &Arc<Study>, work: F) -> ServiceResult<R>
     where
         R: Send + 'static,
         F: FnOnce(&mut Engine) -> Result<R, EngineError> + Send + 'static,
@@ -46,19 +46,12 @@ impl Service {
         self.engines.lock(study, &self.store).await.run(work).await
     }
 
-    /// The explicit save step: the fits the engine made, and its recommendation when the
-    /// model changed since the last one recorded.
-    pub async fn save_model(&self, study: &Arc<Study>) -> ServiceResult<()> {
-        self.engines
-            .lock(study, &self.store)
-            .await
-            .save_model()
-            .await
-    }
-
     /// The design believed best at τ_max, recorded in the study's path of recommendations
     /// when the model changed since the last one.
-    pub async fn recommend(&self, study: &Arc<Study>) -> ServiceResult<RecommendationReport> {
+    pub(crate) async fn recommend(
+        &self,
+        study: &Arc<Study>,
+    ) -> ServiceResult<RecommendationReport> {
         let recommendation = {
             let mut engine = self.engines.lock(study, &self.store).await;
             let recommendation = engine.run(|e| e.recommend()).await?;
@@ -74,7 +67,7 @@ impl Service {
 
     /// The recommendation as the model holds it now, recording nothing; `None` before the
     /// first observation.
-    pub async fn current_recommendation(
+    pub(crate) async fn current_recommendation(
         &self,
         study: &Arc<Study>,
     ) -> ServiceResult<Option<Recommendation>> {
@@ -86,7 +79,7 @@ impl Service {
     }
 
     /// Posterior mean and variance of f at each point (checked by the caller).
-    pub async fn predict(
+    pub(crate) async fn predict(
         &self,
         study: &Arc<Study>,
         points: Vec<(Vec<f64>, u64)>,
@@ -95,7 +88,7 @@ impl Service {
     }
 
     /// GiS and GiS per cost of each candidate, over `discretization` or the engine's own.
-    pub async fn acquisition(
+    pub(crate) async fn acquisition(
         &self,
         study: &Arc<Study>,
         points: Vec<(Vec<f64>, u64)>,
@@ -108,7 +101,10 @@ impl Service {
     }
 
     /// The fitted hyperparameters, and when the latest stored fit was made.
-    pub async fn model(&self, study: &Arc<Study>) -> ServiceResult<(ModelSnapshot, Option<i64>)> {
+    pub(crate) async fn model(
+        &self,
+        study: &Arc<Study>,
+    ) -> ServiceResult<(ModelSnapshot, Option<i64>)> {
         let snapshot = self.with_model(study, |e| e.model()).await?;
         let fitted_at = self.store.latest_fit_at(study.id).await?;
         Ok((snapshot, fitted_at))
@@ -116,7 +112,7 @@ impl Service {
 
     /// The whole history with the cost after each observation, and the recorded
     /// recommendations.
-    pub async fn history(&self, study: &Arc<Study>) -> ServiceResult<StudyHistory> {
+    pub(crate) async fn history(&self, study: &Arc<Study>) -> ServiceResult<StudyHistory> {
         let summary = self.summary(study).await?;
         let mut observations = Vec::new();
         loop {
@@ -145,7 +141,7 @@ impl Service {
     }
 
     /// The recommendation last recorded for the study.
-    pub async fn last_recommendation(
+    pub(crate) async fn last_recommendation(
         &self,
         study: &Study,
     ) -> ServiceResult<Option<RecommendationRow>> {

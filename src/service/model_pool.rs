@@ -25,7 +25,7 @@ const NICE: i32 = 10;
 
 /// Sizes the pool (0: one thread per core). Only the first call before the pool is used
 /// counts; returns false when it came too late.
-pub fn configure(threads: usize) -> bool {
+pub(crate) fn configure(threads: usize) -> bool {
     let mut fresh = false;
     POOL.get_or_init(|| {
         fresh = true;
@@ -58,7 +58,7 @@ fn lower_priority() {
 
 /// The work panicked; its message, if it had one.
 #[derive(Debug)]
-pub struct Panicked(pub String);
+pub(crate) struct Panicked(pub(crate) String);
 
 impl std::fmt::Display for Panicked {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -68,7 +68,7 @@ impl std::fmt::Display for Panicked {
 
 /// Runs `work` on the model pool (where its rayon loops run too) and waits for it without
 /// blocking the runtime. A panic comes back as an error, never aborts the process.
-pub async fn run<R, F>(work: F) -> Result<R, Panicked>
+pub(crate) async fn run<R, F>(work: F) -> Result<R, Panicked>
 where
     R: Send + 'static,
     F: FnOnce() -> R + Send + 'static,

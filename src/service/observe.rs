@@ -6,13 +6,13 @@ use crate::store::{IdemKey, Import, ObservationRow, ObserveResult, ResultIn, Wri
 
 /// What an observe post means, once checked against the study.
 #[derive(Debug, Clone)]
-pub enum Observe {
+pub(crate) enum Observe {
     Trial { trial: i64, results: Vec<ResultIn> },
     Import(Import),
 }
 
 impl Service {
-    pub async fn observe(
+    pub(crate) async fn observe(
         &self,
         study: &Study,
         observe: Observe,
@@ -29,7 +29,7 @@ impl Service {
     }
 
     /// The history in id order, after `after`, at most `limit`.
-    pub async fn observations(
+    pub(crate) async fn observations(
         &self,
         study: &Study,
         after: Option<i64>,

@@ -7,11 +7,11 @@ use crate::store::{IdemKey, StudyCreated, StudyStats, Written};
 
 /// A study with what its summary is made of: counts by trial state, and what it has cost.
 #[derive(Debug, Clone)]
-pub struct StudySummary {
-    pub study: Arc<Study>,
-    pub n_observations: i64,
-    pub stats: StudyStats,
-    pub ledger: CostLedger,
+pub(crate) struct StudySummary {
+    pub(crate) study: Arc<Study>,
+    pub(crate) n_observations: i64,
+    pub(crate) stats: StudyStats,
+    pub(crate) ledger: CostLedger,
 }
 
 impl StudySummary {
@@ -26,7 +26,7 @@ impl StudySummary {
     }
 
     /// The summary of a create's answer (the study as stored, new or found identical).
-    pub fn of_created(created: &StudyCreated) -> ServiceResult<StudySummary> {
+    pub(crate) fn of_created(created: &StudyCreated) -> ServiceResult<StudySummary> {
         let study = Arc::new(Study::from_row(&created.study)?);
         Ok(StudySummary::new(
             study,
@@ -38,7 +38,7 @@ impl StudySummary {
 
 impl Service {
     /// Creates the study, or finds the identical one (a conflicting one is refused).
-    pub async fn create_study(
+    pub(crate) async fn create_study(
         &self,
         config: &StudyConfig,
         idem: Option<IdemKey>,
@@ -51,7 +51,7 @@ impl Service {
     }
 
     /// Every study in name order, with its summary.
-    pub async fn studies(&self) -> ServiceResult<Vec<StudySummary>> {
+    pub(crate) async fn studies(&self) -> ServiceResult<Vec<StudySummary>> {
         let mut out = Vec::new();
         for row in self.store.studies().await? {
             let study = Arc::new(Study::from_row(&row)?);
@@ -62,7 +62,7 @@ impl Service {
     }
 
     /// The study's summary as it is now.
-    pub async fn summary(&self, study: &Arc<Study>) -> ServiceResult<StudySummary> {
+    pub(crate) async fn summary(&self, study: &Arc<Study>) -> ServiceResult<StudySummary> {
         let n_observations = self
             .store
             .study(&study.name)
@@ -74,7 +74,7 @@ impl Service {
     }
 
     /// Removes the study with its whole history; false when it was already gone.
-    pub async fn delete_study(&self, study: &Study) -> ServiceResult<bool> {
+    pub(crate) async fn delete_study(&self, study: &Study) -> ServiceResult<bool> {
         self.forget_study(study);
         let deleted = self.store.delete_study(study.name.clone()).await?;
         // A request that loaded the study meanwhile must not keep the deleted one.

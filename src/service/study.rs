@@ -15,31 +15,31 @@ use crate::store::StudyRow;
 
 /// A study's specification with every default filled in (what identical creates compare).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
-pub struct StudyConfig {
-    pub name: String,
-    pub space: Vec<Param>,
-    pub budgets: Vec<u64>,
-    pub costs: Vec<f64>,
-    pub goal: Goal,
-    pub strategy: Strategy,
-    pub initial_design: InitialDesign,
-    pub seed: u64,
-    pub lease_seconds: u64,
-    pub checkpoints: bool,
-    pub task: Option<Task>,
+pub(crate) struct StudyConfig {
+    pub(crate) name: String,
+    pub(crate) space: Vec<Param>,
+    pub(crate) budgets: Vec<u64>,
+    pub(crate) costs: Vec<f64>,
+    pub(crate) goal: Goal,
+    pub(crate) strategy: Strategy,
+    pub(crate) initial_design: InitialDesign,
+    pub(crate) seed: u64,
+    pub(crate) lease_seconds: u64,
+    pub(crate) checkpoints: bool,
+    pub(crate) task: Option<Task>,
     /// The model's budget feature; absent means `linear` (studies stored before the field).
     // Not written when linear, so a linear study's stored spec is byte for byte what it was
     // before the field existed, and an identical create of such a study still matches it.
     #[serde(default, skip_serializing_if = "FidelityKernel::is_linear")]
-    pub fidelity_kernel: FidelityKernel,
+    pub(crate) fidelity_kernel: FidelityKernel,
     /// Where besd's θ* comes from; absent means `space` (studies stored before the field),
     /// and not written then, for the same reason.
     #[serde(default, skip_serializing_if = "RecommendFrom::is_space")]
-    pub recommend_from: RecommendFrom,
+    pub(crate) recommend_from: RecommendFrom,
 }
 
 impl StudyConfig {
-    pub fn spec(&self) -> Result<StudySpec, SpecError> {
+    pub(crate) fn spec(&self) -> Result<StudySpec, SpecError> {
         if self.strategy != Strategy::Besd && !self.recommend_from.is_space() {
             return Err(SpecError::RecommendFromNotBesd);
         }
@@ -65,16 +65,16 @@ impl StudyConfig {
 
 /// A study as the service holds it in memory: valid by construction.
 #[derive(Debug)]
-pub struct Study {
-    pub id: i64,
-    pub name: String,
-    pub config: StudyConfig,
-    pub spec: StudySpec,
-    pub created_at: i64,
+pub(crate) struct Study {
+    pub(crate) id: i64,
+    pub(crate) name: String,
+    pub(crate) config: StudyConfig,
+    pub(crate) spec: StudySpec,
+    pub(crate) created_at: i64,
 }
 
 impl Study {
-    pub fn from_row(row: &StudyRow) -> Result<Study, ServiceError> {
+    pub(crate) fn from_row(row: &StudyRow) -> Result<Study, ServiceError> {
         let config: StudyConfig = serde_json::from_str(&row.spec)
             .map_err(|e| ServiceError::Internal(format!("stored study spec is unreadable: {e}")))?;
         let spec = config.spec()?;
@@ -87,16 +87,7 @@ impl Study {
         })
     }
 
-    /// What one experiment at budget τ costs (0 for a τ that is not a budget).
-    pub fn cost_of(&self, tau: u64) -> f64 {
-        let c = &self.config;
-        c.budgets
-            .iter()
-            .position(|&b| b == tau)
-            .map_or(0.0, |i| c.costs[i])
-    }
-
-    pub fn lease_seconds(&self) -> i64 {
+    pub(crate) fn lease_seconds(&self) -> i64 {
         self.config.lease_seconds as i64
     }
 }

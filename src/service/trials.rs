@@ -13,17 +13,17 @@ use crate::store::{
 
 /// A suggestion's trials, and how long the engine took to choose the new ones.
 #[derive(Debug)]
-pub struct Suggested {
-    pub trials: Written<Vec<TrialRow>>,
+pub(crate) struct Suggested {
+    pub(crate) trials: Written<Vec<TrialRow>>,
     /// `None` when no new trial was needed.
-    pub model_time: Option<Duration>,
+    pub(crate) model_time: Option<Duration>,
 }
 
 /// A trial with the results it reported, by budget.
 #[derive(Debug, Clone)]
-pub struct TrialWithResults {
-    pub trial: TrialRow,
-    pub results: Vec<ObservationRow>,
+pub(crate) struct TrialWithResults {
+    pub(crate) trial: TrialRow,
+    pub(crate) results: Vec<ObservationRow>,
 }
 
 fn engine_trial(row: TrialRow) -> Trial {
@@ -38,7 +38,7 @@ fn engine_trial(row: TrialRow) -> Trial {
 impl Service {
     /// `count` trials for `worker` under a lease of `lease_seconds`. One study's suggestions
     /// are serialised by its engine's lock, so concurrent callers get different trials.
-    pub async fn suggest(
+    pub(crate) async fn suggest(
         &self,
         study: &Arc<Study>,
         worker: Option<String>,
@@ -96,7 +96,7 @@ impl Service {
 
     /// Queues a trial the user chose (θ and τ checked by the caller); the next suggestion
     /// hands it out first.
-    pub async fn enqueue(
+    pub(crate) async fn enqueue(
         &self,
         study: &Study,
         theta: Vec<f64>,
@@ -110,7 +110,7 @@ impl Service {
     }
 
     /// Extends, abandons or fails a trial's lease; the trial as it is then.
-    pub async fn change_lease(
+    pub(crate) async fn change_lease(
         &self,
         trial: i64,
         change: LeaseChange,
@@ -121,12 +121,12 @@ impl Service {
     }
 
     /// The name of the study trial `id` belongs to (none when there is no such trial).
-    pub async fn study_of_trial(&self, id: i64) -> ServiceResult<Option<String>> {
+    pub(crate) async fn study_of_trial(&self, id: i64) -> ServiceResult<Option<String>> {
         Ok(self.store.study_of_trial(id).await?)
     }
 
     /// The study's trials that pass `filter`, in id order, each with its results.
-    pub async fn trials(
+    pub(crate) async fn trials(
         &self,
         study: &Study,
         filter: TrialFilter,

@@ -17,14 +17,14 @@ use crate::error_code::ErrorCode;
 /// What a backup wrote.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Backup {
-    pub bytes: u64,
-    pub studies: i64,
-    pub observations: i64,
+    pub(crate) bytes: u64,
+    pub(crate) studies: i64,
+    pub(crate) observations: i64,
 }
 
 /// Copies `db` to `out` (which must not exist yet) and checks the copy with
 /// `PRAGMA integrity_check`.
-pub fn backup(db: &Path, out: &Path) -> Result<Backup, StoreError> {
+pub(crate) fn backup(db: &Path, out: &Path) -> Result<Backup, StoreError> {
     if out.exists() {
         return Err(StoreError::Conflict {
             code: ErrorCode::BackupExists,

@@ -14,77 +14,77 @@ use super::{Store, StoreError, StoreResult};
 use crate::error_code::ErrorCode;
 
 /// What `format` says in every export document.
-pub const FORMAT: &str = "besd-study";
+pub(crate) const FORMAT: &str = "besd-study";
 /// The version of the document this server writes and reads.
-pub const VERSION: u64 = 1;
+pub(crate) const VERSION: u64 = 1;
 
 /// A study as its rows: the export document.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct StudyExport {
-    pub format: String,
-    pub version: u64,
-    pub name: String,
+pub(crate) struct StudyExport {
+    pub(crate) format: String,
+    pub(crate) version: u64,
+    pub(crate) name: String,
     /// The creation request with its defaults, as stored.
-    pub spec: Value,
-    pub created_at: i64,
-    pub trials: Vec<TrialExport>,
+    pub(crate) spec: Value,
+    pub(crate) created_at: i64,
+    pub(crate) trials: Vec<TrialExport>,
     /// In id order; `seq` is the study's count right after each one.
-    pub observations: Vec<ObservationExport>,
+    pub(crate) observations: Vec<ObservationExport>,
     /// In the order they were made.
-    pub fits: Vec<FitExport>,
-    pub recommendations: Vec<RecommendationExport>,
+    pub(crate) fits: Vec<FitExport>,
+    pub(crate) recommendations: Vec<RecommendationExport>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct TrialExport {
+pub(crate) struct TrialExport {
     /// The id on the exporting server; observations refer to it.
-    pub id: i64,
-    pub theta: Value,
-    pub tau: u64,
+    pub(crate) id: i64,
+    pub(crate) theta: Value,
+    pub(crate) tau: u64,
     /// As stored: queued, pending, complete, abandoned or failed.
-    pub state: String,
-    pub phase: String,
-    pub acquisition: Option<f64>,
-    pub tag: Option<String>,
-    pub worker: Option<String>,
-    pub lease_seconds: i64,
-    pub lease_expires_at: Option<i64>,
-    pub reason: Option<String>,
-    pub created_at: i64,
-    pub updated_at: i64,
+    pub(crate) state: String,
+    pub(crate) phase: String,
+    pub(crate) acquisition: Option<f64>,
+    pub(crate) tag: Option<String>,
+    pub(crate) worker: Option<String>,
+    pub(crate) lease_seconds: i64,
+    pub(crate) lease_expires_at: Option<i64>,
+    pub(crate) reason: Option<String>,
+    pub(crate) created_at: i64,
+    pub(crate) updated_at: i64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct ObservationExport {
-    pub id: i64,
+pub(crate) struct ObservationExport {
+    pub(crate) id: i64,
     /// The trial's id in this document; none for an import without a trial.
-    pub trial: Option<i64>,
-    pub seq: i64,
-    pub theta: Value,
-    pub tau: u64,
-    pub y: f64,
-    pub y_var: Option<f64>,
-    pub created_at: i64,
+    pub(crate) trial: Option<i64>,
+    pub(crate) seq: i64,
+    pub(crate) theta: Value,
+    pub(crate) tau: u64,
+    pub(crate) y: f64,
+    pub(crate) y_var: Option<f64>,
+    pub(crate) created_at: i64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct FitExport {
-    pub fit: Value,
-    pub fitted_at: i64,
+pub(crate) struct FitExport {
+    pub(crate) fit: Value,
+    pub(crate) fitted_at: i64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct RecommendationExport {
-    pub n: i64,
-    pub theta: Value,
-    pub mean: f64,
-    pub std: Option<f64>,
-    pub created_at: i64,
+pub(crate) struct RecommendationExport {
+    pub(crate) n: i64,
+    pub(crate) theta: Value,
+    pub(crate) mean: f64,
+    pub(crate) std: Option<f64>,
+    pub(crate) created_at: i64,
 }
 
 fn json(text: &str, what: &str) -> StoreResult<Value> {
@@ -97,7 +97,7 @@ fn text(value: &Value) -> String {
 
 impl Store {
     /// The study's rows, read in one transaction (a consistent moment of it), or `None`.
-    pub async fn export_study(&self, name: &str) -> StoreResult<Option<StudyExport>> {
+    pub(crate) async fn export_study(&self, name: &str) -> StoreResult<Option<StudyExport>> {
         let mut tx = self.reads.begin().await?;
         let Some(study) = sqlx::query("SELECT id, spec, created_at FROM studies WHERE name = ?")
             .bind(name)
@@ -201,7 +201,7 @@ impl Store {
 
     /// Recreates a checked document as the study `name` with `spec` (its stored text), in one
     /// transaction: all of it or, when the name is taken (409), nothing.
-    pub async fn import_study(
+    pub(crate) async fn import_study(
         &self,
         name: String,
         spec: String,

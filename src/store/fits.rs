@@ -8,7 +8,7 @@ use super::{Store, StoreResult};
 
 impl Store {
     /// Stores the fits (the engine's JSON) with the current time as their `fitted_at`.
-    pub async fn insert_fits(&self, study_id: i64, fits: Vec<String>) -> StoreResult<()> {
+    pub(crate) async fn insert_fits(&self, study_id: i64, fits: Vec<String>) -> StoreResult<()> {
         let at = self.now();
         self.writer
             .run(move |c| {
@@ -25,18 +25,16 @@ impl Store {
     }
 
     /// The study's fits in the order they were made.
-    pub async fn fits(&self, study_id: i64) -> StoreResult<Vec<FitRow>> {
-        let rows =
-            sqlx::query("SELECT id, fit, fitted_at FROM fits WHERE study_id = ? ORDER BY id")
-                .bind(study_id)
-                .fetch_all(&self.reads)
-                .await?;
+    pub(crate) async fn fits(&self, study_id: i64) -> StoreResult<Vec<FitRow>> {
+        let rows = sqlx::query("SELECT id, fit FROM fits WHERE study_id = ? ORDER BY id")
+            .bind(study_id)
+            .fetch_all(&self.reads)
+            .await?;
         rows.iter()
             .map(|row| {
                 Ok(FitRow {
                     id: row.try_get("id")?,
                     fit: row.try_get("fit")?,
-                    fitted_at: row.try_get("fitted_at")?,
                 })
             })
             .collect()
@@ -45,7 +43,7 @@ impl Store {
 
 impl Store {
     /// When the study's latest fit was made.
-    pub async fn latest_fit_at(&self, study_id: i64) -> StoreResult<Option<i64>> {
+    pub(crate) async fn latest_fit_at(&self, study_id: i64) -> StoreResult<Option<i64>> {
         Ok(
             sqlx::query_scalar("SELECT MAX(fitted_at) FROM fits WHERE study_id = ?")
                 .bind(study_id)

@@ -11,22 +11,22 @@ use super::rows::Columns;
 use super::{Store, StoreError, StoreResult};
 
 /// Answers are kept this long (24 h).
-pub const KEEP_MS: i64 = 24 * 3600 * 1000;
+pub(crate) const KEEP_MS: i64 = 24 * 3600 * 1000;
 
 /// A request's key, scoped to its route, with the canonical JSON of its body.
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
 pub struct IdemKey {
-    pub route: &'static str,
-    pub key: String,
-    pub request: String,
+    pub(crate) route: &'static str,
+    pub(crate) key: String,
+    pub(crate) request: String,
 }
 
 /// The HTTP answer a request got: status and JSON body. Rows written before answers were
 /// stored as values hold one; a replay of such a row answers it as it is.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Answer {
-    pub status: u16,
-    pub body: String,
+    pub(crate) status: u16,
+    pub(crate) body: String,
 }
 
 /// What a write under an Idempotency-Key did: the caller renders the answer from it, the
@@ -115,7 +115,7 @@ pub(super) fn purge(conn: &Connection, before: i64) -> StoreResult<u64> {
 
 impl Store {
     /// What already happened under this key, if anything (409 when the body differs).
-    pub async fn replay<T: DeserializeOwned>(
+    pub(crate) async fn replay<T: DeserializeOwned>(
         &self,
         key: &IdemKey,
     ) -> StoreResult<Option<Written<T>>> {

@@ -31,21 +31,20 @@ use sqlx::sqlite::{
 use sqlx::{ConnectOptions, Connection, SqliteConnection};
 use tokio::task::spawn_blocking;
 
-pub use crate::trial::LeaseChange;
-pub use crate::trial::ResultIn;
-pub use crate::trial::TrialStatus;
+pub(crate) use crate::trial::LeaseChange;
+pub(crate) use crate::trial::ResultIn;
+pub(crate) use crate::trial::TrialStatus;
 use crate::trial::{Clock, SystemClock};
-pub use backup::{backup, Backup};
-pub use export::{
-    FitExport, ObservationExport, RecommendationExport, StudyExport, TrialExport,
-    FORMAT as EXPORT_FORMAT, VERSION as EXPORT_VERSION,
-};
+pub(crate) use backup::backup;
+pub use backup::Backup;
+pub(crate) use export::{StudyExport, FORMAT as EXPORT_FORMAT, VERSION as EXPORT_VERSION};
 pub use idempotency::{Answer, IdemKey, Written};
 pub use observations::{Import, ObserveResult};
-pub use rows::{FitRow, ObservationRow, RecommendationRow, StudyRow, StudyStats, TrialRow};
-pub use sizes::{Sizes, StudyRows};
-pub use studies::StudyCreated;
-pub use trials::{Handout, NewTrial, TrialFilter};
+pub use rows::{ObservationRow, RecommendationRow, StudyRow};
+pub(crate) use rows::{StudyStats, TrialRow};
+pub(crate) use sizes::Sizes;
+pub(crate) use studies::StudyCreated;
+pub(crate) use trials::{Handout, NewTrial, TrialFilter};
 
 use writer::Writer;
 
@@ -142,7 +141,7 @@ impl Store {
 
     /// Finishes the queued writes, then closes every connection. The writer closes last, so
     /// it checkpoints the WAL into the main file.
-    pub async fn close(&self) {
+    pub(crate) async fn close(&self) {
         self.reads.close().await;
         self.writer.close().await;
     }
@@ -197,7 +196,7 @@ impl Store {
     }
 
     /// The database file.
-    pub fn path(&self) -> &Path {
+    pub(crate) fn path(&self) -> &Path {
         &self.path
     }
 

@@ -25,8 +25,8 @@ pub struct Import {
 /// The ids of the observations a post stands for, and the study's count when it was stored.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ObserveResult {
-    pub observations: Vec<i64>,
-    pub n: i64,
+    pub(crate) observations: Vec<i64>,
+    pub(crate) n: i64,
 }
 
 /// Stores one observation and counts it in its study: its id and the study's new count.
@@ -172,7 +172,7 @@ fn import(
 }
 
 impl Store {
-    pub async fn observe_trial(
+    pub(crate) async fn observe_trial(
         &self,
         study_id: i64,
         trial_id: i64,
@@ -218,7 +218,7 @@ impl Store {
     }
 
     /// The results of the given trials, by trial then budget.
-    pub async fn results_of(&self, trial_ids: &[i64]) -> StoreResult<Vec<ObservationRow>> {
+    pub(crate) async fn results_of(&self, trial_ids: &[i64]) -> StoreResult<Vec<ObservationRow>> {
         if trial_ids.is_empty() {
             return Ok(Vec::new());
         }

@@ -8,7 +8,7 @@ use super::{Store, StoreResult};
 
 impl Store {
     /// Records what the model recommended with `n` observations.
-    pub async fn insert_recommendation(
+    pub(crate) async fn insert_recommendation(
         &self,
         study_id: i64,
         n: usize,
@@ -67,7 +67,7 @@ impl Store {
     }
 
     /// The study's latest recommendation.
-    pub async fn last_recommendation(
+    pub(crate) async fn last_recommendation(
         &self,
         study_id: i64,
     ) -> StoreResult<Option<RecommendationRow>> {

@@ -47,11 +47,11 @@ pub(super) fn theta_from(text: &str) -> StoreResult<Vec<f64>> {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct StudyRow {
     pub id: i64,
-    pub name: String,
+    pub(crate) name: String,
     /// The canonical JSON of the study's specification (the server owns its meaning).
-    pub spec: String,
-    pub n_observations: i64,
-    pub created_at: i64,
+    pub(crate) spec: String,
+    pub(crate) n_observations: i64,
+    pub(crate) created_at: i64,
 }
 
 impl StudyRow {
@@ -67,23 +67,23 @@ impl StudyRow {
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct TrialRow {
-    pub id: i64,
-    pub study_id: i64,
+pub(crate) struct TrialRow {
+    pub(crate) id: i64,
+    pub(crate) study_id: i64,
     /// The study's name.
-    pub study: String,
-    pub theta: Vec<f64>,
-    pub tau: u64,
-    pub status: TrialStatus,
-    pub phase: TrialPhase,
-    pub acquisition: Option<f64>,
-    pub tag: Option<String>,
-    pub worker: Option<String>,
-    pub lease_seconds: i64,
-    pub lease_expires_at: Option<i64>,
-    pub reason: Option<String>,
-    pub created_at: i64,
-    pub updated_at: i64,
+    pub(crate) study: String,
+    pub(crate) theta: Vec<f64>,
+    pub(crate) tau: u64,
+    pub(crate) status: TrialStatus,
+    pub(crate) phase: TrialPhase,
+    pub(crate) acquisition: Option<f64>,
+    pub(crate) tag: Option<String>,
+    pub(crate) worker: Option<String>,
+    pub(crate) lease_seconds: i64,
+    pub(crate) lease_expires_at: Option<i64>,
+    pub(crate) reason: Option<String>,
+    pub(crate) created_at: i64,
+    pub(crate) updated_at: i64,
 }
 
 impl TrialRow {
@@ -116,17 +116,17 @@ impl TrialRow {
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ObservationRow {
-    pub id: i64,
-    pub trial_id: Option<i64>,
+    pub(crate) id: i64,
+    pub(crate) trial_id: Option<i64>,
     /// The study's observation count right after this one was stored.
-    pub seq: i64,
-    pub theta: Vec<f64>,
-    pub tau: u64,
-    pub y: f64,
-    pub y_var: Option<f64>,
+    pub(crate) seq: i64,
+    pub(crate) theta: Vec<f64>,
+    pub(crate) tau: u64,
+    pub(crate) y: f64,
+    pub(crate) y_var: Option<f64>,
     /// The tag of the trial it answers (for the engine), `None` for imports.
-    pub tag: Option<String>,
-    pub created_at: i64,
+    pub(crate) tag: Option<String>,
+    pub(crate) created_at: i64,
 }
 
 impl ObservationRow {
@@ -148,21 +148,20 @@ impl ObservationRow {
 }
 
 #[derive(Debug, Clone)]
-pub struct FitRow {
-    pub id: i64,
+pub(crate) struct FitRow {
+    pub(crate) id: i64,
     /// The engine's `Fit`, as JSON.
-    pub fit: String,
-    pub fitted_at: i64,
+    pub(crate) fit: String,
 }
 
 /// Counts a study's summary is made of.
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
-pub struct StudyStats {
-    pub trials: Vec<(TrialStatus, i64)>,
+pub(crate) struct StudyStats {
+    pub(crate) trials: Vec<(TrialStatus, i64)>,
     /// (τ, completed trials with that budget).
-    pub completed_by_tau: Vec<(u64, i64)>,
+    pub(crate) completed_by_tau: Vec<(u64, i64)>,
     /// (τ, imported observations at that budget).
-    pub imports_by_tau: Vec<(u64, i64)>,
+    pub(crate) imports_by_tau: Vec<(u64, i64)>,
 }
 
 /// What the model recommended once it held `n` observations.
@@ -172,5 +171,5 @@ pub struct RecommendationRow {
     pub theta: Vec<f64>,
     pub mean: f64,
     pub std: Option<f64>,
-    pub created_at: i64,
+    pub(crate) created_at: i64,
 }

@@ -5,23 +5,23 @@ use super::{Store, StoreResult};
 
 /// One study's rows in each table that grows with it.
 #[derive(Debug, Clone, PartialEq, Eq, sqlx::FromRow)]
-pub struct StudyRows {
-    pub study: String,
-    pub trials: i64,
-    pub observations: i64,
-    pub fits: i64,
-    pub recommendations: i64,
+pub(crate) struct StudyRows {
+    pub(crate) study: String,
+    pub(crate) trials: i64,
+    pub(crate) observations: i64,
+    pub(crate) fits: i64,
+    pub(crate) recommendations: i64,
 }
 
 /// The database file's pages in bytes (the write-ahead log not included) and every study's rows.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Sizes {
-    pub database_bytes: i64,
-    pub studies: Vec<StudyRows>,
+pub(crate) struct Sizes {
+    pub(crate) database_bytes: i64,
+    pub(crate) studies: Vec<StudyRows>,
 }
 
 impl Store {
-    pub async fn sizes(&self) -> StoreResult<Sizes> {
+    pub(crate) async fn sizes(&self) -> StoreResult<Sizes> {
         let database_bytes = sqlx::query_scalar(
             "SELECT page_count * page_size FROM pragma_page_count(), pragma_page_size()",
         )

@@ -16,10 +16,10 @@ use crate::trial::TrialStatus;
 
 /// The study, and whether this request created it (201) or found it identical (200).
 #[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct StudyCreated {
-    pub study: StudyRow,
-    pub created: bool,
-    pub stats: StudyStats,
+pub(crate) struct StudyCreated {
+    pub(crate) study: StudyRow,
+    pub(crate) created: bool,
+    pub(crate) stats: StudyStats,
 }
 
 /// A study's columns, in the order `StudyRow` reads them by name.
@@ -82,7 +82,7 @@ fn create(
 
 impl Store {
     /// Creates the study, or answers the existing one when its spec is identical.
-    pub async fn create_study(
+    pub(crate) async fn create_study(
         &self,
         name: String,
         spec: String,
@@ -102,7 +102,7 @@ impl Store {
         row.as_ref().map(StudyRow::from_row).transpose()
     }
 
-    pub async fn studies(&self) -> StoreResult<Vec<StudyRow>> {
+    pub(crate) async fn studies(&self) -> StoreResult<Vec<StudyRow>> {
         let rows = sqlx::query(concat!(study_columns!(), " ORDER BY name"))
             .fetch_all(&self.reads)
             .await?;
@@ -110,13 +110,13 @@ impl Store {
     }
 
     /// Removes the study and, by cascade, its trials, observations and fits.
-    pub async fn delete_study(&self, name: String) -> StoreResult<bool> {
+    pub(crate) async fn delete_study(&self, name: String) -> StoreResult<bool> {
         self.writer
             .run(move |c| Ok(c.execute("DELETE FROM studies WHERE name = ?", [name])? > 0))
             .await
     }
 
-    pub async fn study_stats(&self, study_id: i64) -> StoreResult<StudyStats> {
+    pub(crate) async fn study_stats(&self, study_id: i64) -> StoreResult<StudyStats> {
         let mut conn = self.reads.acquire().await?;
         let by_status = pool_counts(
             &mut conn,

@@ -12,17 +12,17 @@ use crate::trial::{TrialPhase, TrialStatus};
 
 /// A trial the engine chose.
 #[derive(Debug, Clone)]
-pub struct NewTrial {
-    pub theta: Vec<f64>,
-    pub tau: u64,
-    pub phase: TrialPhase,
-    pub acquisition: Option<f64>,
-    pub tag: Option<String>,
+pub(crate) struct NewTrial {
+    pub(crate) theta: Vec<f64>,
+    pub(crate) tau: u64,
+    pub(crate) phase: TrialPhase,
+    pub(crate) acquisition: Option<f64>,
+    pub(crate) tag: Option<String>,
 }
 
 /// One trial of a /suggest answer.
 #[derive(Debug, Clone)]
-pub enum Handout {
+pub(crate) enum Handout {
     /// A live trial the worker already holds: given back unchanged.
     Held(i64),
     /// A trial the user enqueued: leased now.
@@ -32,10 +32,10 @@ pub enum Handout {
 
 /// Which trials a listing shows: by state, after an id, at most `limit`.
 #[derive(Debug, Clone, Copy)]
-pub struct TrialFilter {
-    pub status: Option<TrialStatus>,
-    pub after: Option<i64>,
-    pub limit: i64,
+pub(crate) struct TrialFilter {
+    pub(crate) status: Option<TrialStatus>,
+    pub(crate) after: Option<i64>,
+    pub(crate) limit: i64,
 }
 
 const COLUMNS: &str = "id, study_id, theta, tau, state, phase, acquisition, tag, worker,
@@ -198,7 +198,7 @@ fn change_lease(
 
 impl Store {
     /// Leases the chosen trials to `worker` and answers them in order.
-    pub async fn hand_out(
+    pub(crate) async fn hand_out(
         &self,
         study_id: i64,
         worker: Option<String>,
@@ -213,7 +213,7 @@ impl Store {
     }
 
     /// Queues a trial the user chose; the next /suggest hands it out first.
-    pub async fn enqueue_trial(
+    pub(crate) async fn enqueue_trial(
         &self,
         study_id: i64,
         theta: Vec<f64>,
@@ -227,26 +227,15 @@ impl Store {
             .await
     }
 
-    pub async fn change_lease(&self, id: i64, change: LeaseChange) -> StoreResult<TrialRow> {
+    pub(crate) async fn change_lease(&self, id: i64, change: LeaseChange) -> StoreResult<TrialRow> {
         let now = self.now();
         self.writer
             .run(move |c| change_lease(c, id, change, now))
             .await
     }
 
-    pub async fn trial(&self, id: i64) -> StoreResult<TrialRow> {
-        let row = sqlx::query(&format!("SELECT {COLUMNS} FROM trials WHERE id = ?"))
-            .bind(id)
-            .fetch_optional(&self.reads)
-            .await?;
-        match row {
-            Some(row) => TrialRow::from_row(&row, self.now()),
-            None => Err(no_trial(id)),
-        }
-    }
-
     /// The name of the study a trial belongs to, if the trial exists.
-    pub async fn study_of_trial(&self, id: i64) -> StoreResult<Option<String>> {
+    pub(crate) async fn study_of_trial(&self, id: i64) -> StoreResult<Option<String>> {
         let name = sqlx::query_scalar(
             "SELECT studies.name FROM trials JOIN studies ON studies.id = trials.study_id
              WHERE trials.id = ?",
@@ -258,7 +247,7 @@ impl Store {
     }
 
     /// Every trial of the study in issue order (what the engine is told).
-    pub async fn all_trials(&self, study_id: i64) -> StoreResult<Vec<TrialRow>> {
+    pub(crate) async fn all_trials(&self, study_id: i64) -> StoreResult<Vec<TrialRow>> {
         self.list_trials(
             study_id,
             TrialFilter {
@@ -270,7 +259,7 @@ impl Store {
         .await
     }
 
-    pub async fn list_trials(
+    pub(crate) async fn list_trials(
         &self,
         study_id: i64,
         filter: TrialFilter,
@@ -297,7 +286,7 @@ impl Store {
     }
 
     /// The worker's trials whose lease is still live, oldest first.
-    pub async fn held_trials(
+    pub(crate) async fn held_trials(
         &self,
         study_id: i64,
         worker: &str,
@@ -318,7 +307,11 @@ impl Store {
     }
 
     /// Trials the user enqueued and nobody holds yet, oldest first.
-    pub async fn queued_trials(&self, study_id: i64, limit: usize) -> StoreResult<Vec<TrialRow>> {
+    pub(crate) async fn queued_trials(
+        &self,
+        study_id: i64,
+        limit: usize,
+    ) -> StoreResult<Vec<TrialRow>> {
         self.list_trials(
             study_id,
             TrialFilter {

@@ -80,7 +80,7 @@ where
 const MAX_BATCH: usize = 512;
 
 #[derive(Clone)]
-pub struct Writer {
+pub(crate) struct Writer {
     jobs: mpsc::Sender<Box<dyn Job>>,
     /// Resolves when the writer's thread has closed the connection.
     closed: Arc<Mutex<Option<oneshot::Receiver<()>>>>,
@@ -88,7 +88,7 @@ pub struct Writer {
 
 impl Writer {
     /// Starts the writer's thread, which owns `conn` from now on.
-    pub fn start(conn: Connection) -> StoreResult<Writer> {
+    pub(crate) fn start(conn: Connection) -> StoreResult<Writer> {
         let (jobs, rx) = mpsc::channel(4 * MAX_BATCH);
         let (closed_tx, closed) = oneshot::channel();
         std::thread::Builder::new()
@@ -105,7 +105,7 @@ impl Writer {
     }
 
     /// Runs `op` in the next transaction; resolves once that transaction is durable.
-    pub async fn run<T, F>(&self, op: F) -> StoreResult<T>
+    pub(crate) async fn run<T, F>(&self, op: F) -> StoreResult<T>
     where
         T: Send + 'static,
         F: FnOnce(&Connection) -> StoreResult<T> + Send + 'static,
@@ -120,7 +120,7 @@ impl Writer {
     }
 
     /// Commits the jobs queued so far, then stops; later writes fail as unavailable.
-    pub async fn close(&self) {
+    pub(crate) async fn close(&self) {
         let closed = self.closed.lock().await.take();
         if let Some(closed) = closed {
             if self.jobs.send(Box::new(Stop)).await.is_ok() {

@@ -18,13 +18,13 @@ use crate::space::{Goal, Param};
 const CELLS: usize = 40;
 
 /// Everything one study's page needs, read once.
-pub struct Snapshot {
-    pub view: StudyView,
-    pub history: StudyHistory,
+pub(crate) struct Snapshot {
+    pub(crate) view: StudyView,
+    pub(crate) history: StudyHistory,
 }
 
 impl Snapshot {
-    pub async fn read(app: &App, study: &Arc<Study>) -> Result<Snapshot, AppError> {
+    pub(crate) async fn read(app: &App, study: &Arc<Study>) -> Result<Snapshot, AppError> {
         let history = app.service.history(study).await?;
         Ok(Snapshot {
             view: StudyView::new(&history.summary),
@@ -35,14 +35,18 @@ impl Snapshot {
 
 /// The two dimensions a plane picture shows; a one-dimensional study is drawn over (θ, τ).
 #[derive(Debug, Clone, Copy)]
-pub struct Plane {
-    pub x: usize,
+pub(crate) struct Plane {
+    pub(crate) x: usize,
     /// `None`: the budget τ.
-    pub y: Option<usize>,
+    pub(crate) y: Option<usize>,
 }
 
 impl Plane {
-    pub fn choose(study: &Study, x: Option<usize>, y: Option<usize>) -> Result<Plane, AppError> {
+    pub(crate) fn choose(
+        study: &Study,
+        x: Option<usize>,
+        y: Option<usize>,
+    ) -> Result<Plane, AppError> {
         let d = study.config.space.len();
         if d == 1 {
             return match (x.unwrap_or(0), y) {
@@ -107,7 +111,7 @@ fn maximize(study: &Study) -> bool {
     study.spec.goal == Goal::Maximize
 }
 
-pub fn observations_svg(study: &Study, snap: &Snapshot) -> String {
+pub(crate) fn observations_svg(study: &Study, snap: &Snapshot) -> String {
     let budgets = &study.config.budgets;
     let history = &snap.history;
     let dots: Vec<ObservationDot> = history
@@ -137,7 +141,7 @@ pub fn observations_svg(study: &Study, snap: &Snapshot) -> String {
     })
 }
 
-pub fn path_svg(study: &Study, snap: &Snapshot, plane: Plane) -> String {
+pub(crate) fn path_svg(study: &Study, snap: &Snapshot, plane: Plane) -> String {
     let path: Vec<Vec<f64>> = snap
         .history
         .recommendations
@@ -164,7 +168,7 @@ pub fn path_svg(study: &Study, snap: &Snapshot, plane: Plane) -> String {
 }
 
 /// The posterior mean at τ_max over the plane, the other coordinates held at θ*.
-pub async fn posterior_svg(
+pub(crate) async fn posterior_svg(
     app: &App,
     study: &Arc<Study>,
     snap: &Snapshot,
@@ -250,7 +254,7 @@ fn nearest(budgets: &[u64], tau: f64) -> u64 {
 }
 
 /// The study's live recommendation (recording nothing); `None` before its first observation.
-pub async fn recommendation(
+pub(crate) async fn recommendation(
     app: &App,
     study: &Arc<Study>,
 ) -> Result<Option<Recommendation>, AppError> {

@@ -19,7 +19,7 @@ use super::super::App;
 use super::{html, pages};
 
 /// The routes a browser opens by hand: without credentials they answer with the form.
-pub fn is_page(path: &str) -> bool {
+pub(crate) fn is_page(path: &str) -> bool {
     path == "/" || (path.starts_with("/studies/") && path.ends_with("/dashboard"))
 }
 
@@ -36,7 +36,7 @@ fn safe_next(next: &str) -> &str {
     }
 }
 
-pub fn login_page(next: &str, status: StatusCode, error: Option<&str>) -> Response {
+pub(crate) fn login_page(next: &str, status: StatusCode, error: Option<&str>) -> Response {
     let mut response = html(pages::login(safe_next(next), error));
     *response.status_mut() = status;
     response
@@ -45,7 +45,7 @@ pub fn login_page(next: &str, status: StatusCode, error: Option<&str>) -> Respon
 #[derive(Debug, Deserialize, IntoParams)]
 #[serde(deny_unknown_fields)]
 #[into_params(parameter_in = Query)]
-pub struct NextQuery {
+pub(crate) struct NextQuery {
     /// Where to go after signing in: a path on this server.
     next: Option<String>,
 }
@@ -62,7 +62,7 @@ fn see_other(next: &str) -> Response {
         (status = 422, description = "invalid query", body = ErrorBody),
     ),
     security(()))]
-pub async fn form(State(app): State<App>, Query(query): Query<NextQuery>) -> Response {
+pub(crate) async fn form(State(app): State<App>, Query(query): Query<NextQuery>) -> Response {
     let next = query.next.as_deref().unwrap_or("/");
     match app.tokens {
         None => see_other(next),
@@ -72,7 +72,7 @@ pub async fn form(State(app): State<App>, Query(query): Query<NextQuery>) -> Res
 
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
-pub struct SignIn {
+pub(crate) struct SignIn {
     token: String,
     next: Option<String>,
 }
@@ -87,7 +87,7 @@ pub struct SignIn {
         (status = 422, description = "the form lacks the token or has unknown fields", body = ErrorBody),
     ),
     security(()))]
-pub async fn sign_in(
+pub(crate) async fn sign_in(
     State(app): State<App>,
     form: Result<Form<SignIn>, FormRejection>,
 ) -> Result<Response, AppError> {

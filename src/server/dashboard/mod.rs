@@ -3,7 +3,7 @@
 //! also an `image/svg+xml` of its own, to embed or save.
 
 mod data;
-pub mod login;
+pub(crate) mod login;
 mod pages;
 
 use axum::extract::State;
@@ -23,9 +23,9 @@ use crate::service::Study;
 use data::{Plane, Snapshot};
 use pages::{IndexRow, Pictures};
 
-pub use login::{is_page, login_page};
+pub(crate) use login::{is_page, login_page};
 
-pub fn router() -> Router<App> {
+pub(crate) fn router() -> Router<App> {
     Router::new()
         .route("/", get(index))
         .route("/login", get(login::form).post(login::sign_in))
@@ -40,7 +40,7 @@ pub fn router() -> Router<App> {
 #[derive(Debug, Deserialize, IntoParams)]
 #[serde(deny_unknown_fields)]
 #[into_params(parameter_in = Query)]
-pub struct PlaneQuery {
+pub(crate) struct PlaneQuery {
     /// Index of the horizontal dimension (default 0).
     x: Option<usize>,
     /// Index of the vertical dimension (default 1; none for a one-dimensional study, whose
@@ -92,7 +92,7 @@ async fn favicon() -> Response {
         (status = 503, description = "storage unavailable", body = ErrorBody),
     ),
     security((), ("bearer" = [])))]
-pub async fn index(
+pub(crate) async fn index(
     State(app): State<App>,
     Extension(caller): Extension<Access>,
 ) -> Result<Response, AppError> {
@@ -121,7 +121,7 @@ pub async fn index(
         (status = 503, description = "storage unavailable", body = ErrorBody),
     ),
     security((), ("bearer" = [])))]
-pub async fn dashboard(
+pub(crate) async fn dashboard(
     State(app): State<App>,
     Path(name): Path<String>,
     Query(query): Query<PlaneQuery>,
@@ -152,7 +152,7 @@ pub async fn dashboard(
         (status = 503, description = "storage unavailable", body = ErrorBody),
     ),
     security((), ("bearer" = [])))]
-pub async fn observations_svg(
+pub(crate) async fn observations_svg(
     State(app): State<App>,
     Path(name): Path<String>,
 ) -> Result<Response, AppError> {
@@ -171,7 +171,7 @@ pub async fn observations_svg(
         (status = 503, description = "storage unavailable", body = ErrorBody),
     ),
     security((), ("bearer" = [])))]
-pub async fn path_svg(
+pub(crate) async fn path_svg(
     State(app): State<App>,
     Path(name): Path<String>,
     Query(query): Query<PlaneQuery>,
@@ -193,7 +193,7 @@ pub async fn path_svg(
         (status = 503, description = "storage unavailable", body = ErrorBody),
     ),
     security((), ("bearer" = [])))]
-pub async fn posterior_svg(
+pub(crate) async fn posterior_svg(
     State(app): State<App>,
     Path(name): Path<String>,
     Query(query): Query<PlaneQuery>,

@@ -47,7 +47,7 @@ fn layout(title: &str, refresh: bool, body: Markup) -> Markup {
 }
 
 /// A number as people read it: four significant digits, no exponent for everyday sizes.
-pub fn num(x: f64) -> String {
+pub(crate) fn num(x: f64) -> String {
     if !x.is_finite() {
         return x.to_string();
     }
@@ -93,12 +93,12 @@ fn mean_std(mean: f64, std: Option<f64>) -> String {
 }
 
 /// One study on the index page.
-pub struct IndexRow {
-    pub view: StudyView,
-    pub last: Option<RecommendationRow>,
+pub(crate) struct IndexRow {
+    pub(crate) view: StudyView,
+    pub(crate) last: Option<RecommendationRow>,
 }
 
-pub fn index(rows: &[IndexRow]) -> Markup {
+pub(crate) fn index(rows: &[IndexRow]) -> Markup {
     layout(
         "studies",
         true,
@@ -145,13 +145,13 @@ pub fn index(rows: &[IndexRow]) -> Markup {
 }
 
 /// The pictures of one page, as SVG documents.
-pub struct Pictures {
-    pub observations: String,
-    pub path: String,
-    pub posterior: String,
+pub(crate) struct Pictures {
+    pub(crate) observations: String,
+    pub(crate) path: String,
+    pub(crate) posterior: String,
 }
 
-pub fn dashboard(
+pub(crate) fn dashboard(
     view: &StudyView,
     rec: Option<&Recommendation>,
     plane: Plane,
@@ -274,7 +274,7 @@ pub fn dashboard(
     }
 }
 
-pub fn login(next: &str, error: Option<&str>) -> Markup {
+pub(crate) fn login(next: &str, error: Option<&str>) -> Markup {
     layout(
         "sign in",
         false,
