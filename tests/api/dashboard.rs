@@ -122,14 +122,12 @@ async fn a_recommendation_is_recorded_each_time_the_model_changes() {
 async fn only_suggestions_and_the_recommendation_record_the_model() {
     let app = spawn_app().await;
     app.create_study("a", json!({})).await;
-    for (i, x) in [0.1, 0.5, 0.9].into_iter().enumerate() {
+    // Five: the first MAP fit is made at n = 5.
+    for (i, x) in [0.1, 0.3, 0.5, 0.7, 0.9].into_iter().enumerate() {
         import(&app, "a", [x, 0.2 * i as f64], 100).await;
     }
-    let id = app.store.study("a").await.unwrap().unwrap().id;
-    let stored = || async {
-        let fits = app.store.fits(id).await.unwrap().len();
-        (fits, recorded(&app, "a").await.len())
-    };
+    // The model route names the latest stored fit.
+    let fitted_at = || async { app.get("/studies/a/model").await.1["fitted_at"].clone() };
     // Every reading route needs the fitted model; none of them stores it or θ*.
     let point = json!([{"theta": [0.4, 0.6], "tau": 100}]);
     for (status, body) in [
@@ -142,14 +140,20 @@ async fn only_suggestions_and_the_recommendation_record_the_model() {
         assert_eq!(status, StatusCode::OK, "{body}");
     }
     for path in ["dashboard", "path.svg", "posterior.svg", "observations.svg"] {
-        assert_eq!(page(&app, &format!("/studies/a/{path}")).await.0, StatusCode::OK);
+        assert_eq!(
+            page(&app, &format!("/studies/a/{path}")).await.0,
+            StatusCode::OK
+        );
     }
-    assert_eq!(stored().await, (0, 0));
+    assert_eq!(fitted_at().await, json!(null));
+    assert!(recorded(&app, "a").await.is_empty());
     // The recommendation records its answer and the fit behind it.
     app.get("/recommendation?study=a").await;
-    let (fits, recommendations) = stored().await;
-    assert!(fits >= 1, "the fit the recommendation used is stored");
-    assert_eq!(recommendations, 1);
+    assert!(
+        fitted_at().await.is_string(),
+        "the fit the recommendation used is stored"
+    );
+    assert_eq!(recorded(&app, "a").await.len(), 1);
 }
 
 #[tokio::test]
