@@ -13,12 +13,44 @@ use super::{ParamType, Space, SpecError};
 /// One coordinate of θ on the wire: an integer (int parameters; accepted for floats too), a
 /// number (float; an int also accepts a whole number such as 3.0) or a string (one of a
 /// categorical parameter's choices).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+#[derive(Debug, Clone, PartialEq, Serialize, ToSchema)]
 #[serde(untagged)]
 pub enum ParamValue {
     Int(i64),
     Float(f64),
     Choice(String),
+}
+
+/// Read straight from the JSON token: an untagged derive would buffer every coordinate and
+/// build an error for each float it first tries as an integer, on the hot path of `/observe`.
+impl<'de> Deserialize<'de> for ParamValue {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Visitor;
+        impl serde::de::Visitor<'_> for Visitor {
+            type Value = ParamValue;
+
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a number or a string")
+            }
+
+            fn visit_i64<E>(self, v: i64) -> Result<ParamValue, E> {
+                Ok(ParamValue::Int(v))
+            }
+
+            fn visit_u64<E>(self, v: u64) -> Result<ParamValue, E> {
+                Ok(i64::try_from(v).map_or(ParamValue::Float(v as f64), ParamValue::Int))
+            }
+
+            fn visit_f64<E>(self, v: f64) -> Result<ParamValue, E> {
+                Ok(ParamValue::Float(v))
+            }
+
+            fn visit_str<E>(self, v: &str) -> Result<ParamValue, E> {
+                Ok(ParamValue::Choice(v.to_string()))
+            }
+        }
+        d.deserialize_any(Visitor)
+    }
 }
 
 /// θ keyed by parameter name.
@@ -150,6 +182,29 @@ mod tests {
 
     fn parse(json: &str) -> Vec<ParamValue> {
         serde_json::from_str(json).unwrap()
+    }
+
+    #[test]
+    fn json_tokens_become_values_as_an_untagged_reading_would() {
+        let big = u64::MAX.to_string();
+        assert_eq!(
+            parse(&format!(r#"[-3, 7, 0.25, 1e3, {big}, "Co"]"#)),
+            vec![
+                ParamValue::Int(-3),
+                ParamValue::Int(7),
+                ParamValue::Float(0.25),
+                ParamValue::Float(1000.0),
+                ParamValue::Float(u64::MAX as f64),
+                ParamValue::Choice("Co".into()),
+            ]
+        );
+        for bad in ["[true]", "[null]", "[[1]]", r#"[{"a": 1}]"#] {
+            let err = serde_json::from_str::<Vec<ParamValue>>(bad).unwrap_err();
+            assert!(
+                err.to_string().contains("a number or a string"),
+                "{bad}: {err}"
+            );
+        }
     }
 
     #[test]
