@@ -166,6 +166,62 @@ fn a_cost_aware_design_is_a_ladder_over_the_budgets() {
 }
 
 #[test]
+fn a_ladder_still_waiting_for_results_climbs_again_on_new_points() {
+    let spec = StudySpec {
+        initial_design: InitialDesign::COST_AWARE,
+        ..spec(Strategy::Besd, false)
+    };
+    // Ten trials at once, no results yet: the 7 units of the ladder, then the ladder again
+    // from its start on the next hypercube's points.
+    let s = Engine::new(spec).suggest(10, &[]).unwrap();
+    assert!(s.iter().all(|s| s.phase == Phase::Initial));
+    let taus: Vec<u64> = s.iter().map(|s| s.tau).collect();
+    assert_eq!(taus, vec![10, 30, 100, 10, 30, 100, 10, 10, 30, 100]);
+    assert!(s[7].theta == s[8].theta && s[8].theta == s[9].theta);
+    for first in [0, 3, 6] {
+        assert_ne!(
+            s[7].theta, s[first].theta,
+            "a new point, not point {first} again"
+        );
+    }
+}
+
+#[test]
+fn cost_aware_ei_without_a_result_at_tau_max_keeps_filling_space_there() {
+    let spec = StudySpec {
+        initial_design: InitialDesign::COST_AWARE,
+        ..spec(Strategy::Ei, false)
+    };
+    let design = Engine::new(spec.clone()).suggest(3, &[]).unwrap();
+    // Three imports at τ₁ end the initial phase, but EI models τ_max alone: no model yet.
+    let mut e = Engine::new(spec);
+    for x in [0.2, 0.5, 0.8] {
+        e.observe(Observation {
+            theta: vec![x, x],
+            tau: 10,
+            y: x,
+            y_var: None,
+            tag: None,
+        })
+        .unwrap();
+    }
+    let s = e.suggest(2, &[]).unwrap();
+    let next = e
+        .suggest(
+            1,
+            &[
+                trial(&s[0], TrialState::Pending),
+                trial(&s[1], TrialState::Pending),
+            ],
+        )
+        .unwrap();
+    for (got, want) in s.iter().chain(&next).zip(&design) {
+        assert_eq!((got.tau, got.phase), (100, Phase::Model));
+        assert_eq!((&got.theta, &got.tag), (&want.theta, &want.tag));
+    }
+}
+
+#[test]
 fn a_ladder_share_that_is_whole_in_decimals_is_not_rounded_up() {
     // m = d + 1 = 6 points at τ₁ and 6 · 0.1 / 0.3 = 2 of them at τ₂, though the quotient is
     // 2.0000000000000004 in floating point.
