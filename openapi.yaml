@@ -2002,15 +2002,17 @@ components:
       enum:
       - linear
       - power
+      - quadratic
     FidelityKernel:
       type: string
       description: |-
-        Which budget feature a study's model uses. `auto` fits both forms at every refit and keeps
-        the one whose MAP objective, penalised by ½ ln n per extra hyperparameter, is lower (ties
-        go to `linear`), so the choice is a deterministic function of the fit's data.
+        Which budget feature a study's model uses. `auto` fits every form at every refit and keeps
+        the one whose MAP objective, penalised by ½ ln n per extra hyperparameter, is lowest (ties
+        go to the simpler), so the choice is a deterministic function of the fit's data.
       enum:
       - linear
       - power
+      - quadratic
       - auto
     Goal:
       type: string
@@ -2052,7 +2054,9 @@ components:
       properties:
         fidelity_kernel:
           $ref: '#/components/schemas/FidelityForm'
-          description: 'The budget feature''s form: φ(τ) = (1, (τ/τ_scale)^β), β = 1 for `linear`.'
+          description: |-
+            The budget feature's form: φ(τ) = (1, g) with g = (τ/τ_scale)^β (β = 1 for `linear`),
+            or (1, g, g²) for `quadratic`.
         jitter:
           type: number
           format: double
@@ -2085,7 +2089,7 @@ components:
             items:
               type: number
               format: double
-          description: S (2×2), normalised so that φ(τ_max)ᵀ S φ(τ_max) = 1.
+          description: S (2×2, or 3×3 for `quadratic`), normalised so that φ(τ_max)ᵀ S φ(τ_max) = 1.
         tau_exponent:
           type: number
           format: double

@@ -21,7 +21,7 @@ fn kernel() -> Kernel {
     let h = Hyper {
         signal_variance: 1.3,
         length_scales: vec![0.4, 0.6, 0.8, 1.0],
-        tau_cholesky: [0.9, -0.4, 0.6],
+        tau_cholesky: vec![0.9, -0.4, 0.6],
         noise_variance: 0.01,
         tau_exponent: 1.0,
     };

@@ -6,8 +6,9 @@
 //! over a discretisation Θ′ fixed for the whole suggestion, plus (optionally) the candidate's
 //! own θ at τ_max, whose a and b then move with θ and enter the gradient.
 //!
-//! The kernel factorises as k(x, (θ, τ)) = σ² M52(θ_x, θ) (Sφ_x)ᵀ φ(τ), linear in φ(τ) = (1, t):
-//! two solves per θ give the covariances at every budget. For one budget the gradient costs one
+//! The kernel factorises as k(x, (θ, τ)) = σ² M52(θ_x, θ) (Sφ_x)ᵀ φ(τ), linear in φ(τ)
+//! (dimension r: 2, or 3 in the quadratic form): r solves per θ give the covariances at every
+//! budget. For one budget the gradient costs one
 //! more solve, by the adjoint e = K⁻¹ K(X, Θ′) g instead of d solves for ∂k/∂θ.
 //!
 //! K(Θ′ at τ_max, X) is σ² M52(θ′_i, θ_x) · (Sφ_x)·φ(τ_max): the M52 factor depends on θ_x
@@ -18,7 +19,7 @@
 
 use crate::acquisition::kg::Kg;
 use crate::acquisition::prime_block::PrimeBlock;
-use crate::gp::kernel::{dm52_dr2, m52};
+use crate::gp::kernel::{dm52_dr2, m52, Features};
 use crate::gp::posterior::{dot, Posterior};
 
 /// One budget as the acquisition sees it.
@@ -49,11 +50,11 @@ pub struct Besd<'a> {
     /// U, the number of distinct observed θs.
     uniq: usize,
     /// Sφ(τ_x) of every observation.
-    sphi: Vec<[f64; 2]>,
+    sphi: Vec<Features>,
     /// (Sφ_x)·φ(τ_max) of every observation.
     pm: Vec<f64>,
     /// Sφ(τ_max).
-    w: [f64; 2],
+    w: Features,
     own: bool,
     pub budgets: Vec<Budget>,
 }
@@ -91,7 +92,7 @@ impl<'a> Besd<'a> {
             .collect();
         let columns: Vec<&[f64]> = distinct.iter().map(|&x| post.theta(x)).collect();
         let kp = PrimeBlock::new(prime, &columns, |a, b| k.signal_variance * m52(k.r2(a, b)));
-        let sphi: Vec<[f64; 2]> = (0..n).map(|x| post.s_phi(x)).collect();
+        let sphi: Vec<Features> = (0..n).map(|x| post.s_phi(x)).collect();
         Besd {
             post,
             sign,
@@ -100,7 +101,7 @@ impl<'a> Besd<'a> {
             kp,
             group,
             uniq: distinct.len(),
-            pm: sphi.iter().map(|s| s[0] + s[1]).collect(),
+            pm: sphi.iter().map(|s| s.iter().sum()).collect(),
             sphi,
             w: k.s_phi(k.phi(tau_max)),
             own,
@@ -166,11 +167,12 @@ impl<'a> Besd<'a> {
         let s2 = k.signal_variance;
         let n = self.post.n();
         let cols: Vec<Column> = thetas.iter().map(|t| self.column(t)).collect();
-        // Two right-hand sides per θ: k(X, (θ, τ)) = A0 + t·A1.
+        // r right-hand sides per θ: k(X, (θ, τ)) = Σ_q φ_q(τ) A_q.
+        let r = k.rank;
         let rhs: Vec<Vec<f64>> = cols
             .iter()
             .flat_map(|c| {
-                (0..2).map(move |q| (0..n).map(|x| s2 * c.m[x] * self.sphi[x][q]).collect())
+                (0..r).map(move |q| (0..n).map(|x| s2 * c.m[x] * self.sphi[x][q]).collect())
             })
             .collect();
         let mut u = rhs.clone();
@@ -187,14 +189,19 @@ impl<'a> Besd<'a> {
         let mut b = vec![0.0; a.len()];
         let mut out = Vec::with_capacity(thetas.len());
         for (t_i, col) in cols.iter().enumerate() {
-            let (k0, k1) = (&rhs[2 * t_i], &rhs[2 * t_i + 1]);
-            let (u0, u1) = (&u[2 * t_i], &u[2 * t_i + 1]);
-            let (c0, c1) = (&prod[2 * t_i], &prod[2 * t_i + 1]);
-            let q00 = dot(k0, u0);
-            let q01 = dot(k0, u1);
-            let q11 = dot(k1, u1);
-            let kown: Vec<f64> = k0.iter().zip(k1).map(|(p, q)| p + q).collect();
-            let (o0, o1) = (dot(&kown, u0), dot(&kown, u1));
+            let ks = &rhs[r * t_i..r * (t_i + 1)];
+            let us = &u[r * t_i..r * (t_i + 1)];
+            let cs = &prod[r * t_i..r * (t_i + 1)];
+            // Q_pq = A_pᵀ K⁻¹ A_q, and the own line's k(X, (θ, τ_max)) = Σ_q A_q.
+            let mut qm = [[0.0; 3]; 3];
+            for p in 0..r {
+                for q in p..r {
+                    qm[p][q] = dot(&ks[p], &us[q]);
+                    qm[q][p] = qm[p][q];
+                }
+            }
+            let kown: Vec<f64> = (0..n).map(|x| ks.iter().map(|kq| kq[x]).sum()).collect();
+            let o: Vec<f64> = us.iter().map(|uq| dot(&kown, uq)).collect();
             if self.own {
                 a[self.lines()] =
                     self.sign * (self.post.prior_mean() + dot(&kown, self.post.alpha()));
@@ -203,17 +210,26 @@ impl<'a> Besd<'a> {
                 .budgets
                 .iter()
                 .map(|bud| {
-                    let t = k.feature(bud.tau);
-                    let phi = [1.0, t];
-                    let ws = self.w[0] + self.w[1] * t;
-                    let var =
-                        (s2 * k.tau_part(phi, phi) - (q00 + 2.0 * t * q01 + t * t * q11)).max(0.0);
+                    let phi = k.phi(bud.tau);
+                    let ws = dot(&self.w, &phi);
+                    // φᵀQφ over the upper triangle, in the order of the rank-2 formula
+                    // q00 + 2t q01 + t² q11 (so that its numbers stay the same to the bit).
+                    let mut explained = 0.0;
+                    for p in 0..r {
+                        for q in p..r {
+                            let twice = if p == q { 1.0 } else { 2.0 };
+                            explained += twice * phi[p] * phi[q] * qm[p][q];
+                        }
+                    }
+                    let var = (s2 * k.tau_part(phi, phi) - explained).max(0.0);
                     let s = (var + bud.noise).sqrt();
                     for i in 0..self.lines() {
-                        b[i] = (s2 * col.mp[i] * ws - (c0[i] + t * c1[i])) / s;
+                        let c: f64 = (0..r).map(|q| phi[q] * cs[q][i]).sum();
+                        b[i] = (s2 * col.mp[i] * ws - c) / s;
                     }
                     if self.own {
-                        b[self.lines()] = (s2 * ws - (o0 + t * o1)) / s;
+                        let c: f64 = (0..r).map(|q| phi[q] * o[q]).sum();
+                        b[self.lines()] = (s2 * ws - c) / s;
                     }
                     kg.value(&a, &b)
                 })
@@ -230,12 +246,11 @@ impl<'a> Besd<'a> {
         let n = self.post.n();
         let s2 = k.signal_variance;
         let bud = self.budgets[budget];
-        let t = k.feature(bud.tau);
-        let phi = [1.0, t];
-        let ws = self.w[0] + self.w[1] * t;
+        let phi = k.phi(bud.tau);
+        let ws = dot(&self.w, &phi);
         let col = self.column(theta);
         // Per observation: (Sφ_x)·φ(τ) and (Sφ_x)·φ(τ_max).
-        let pz: Vec<f64> = self.sphi.iter().map(|s| s[0] + s[1] * t).collect();
+        let pz: Vec<f64> = self.sphi.iter().map(|s| dot(s, &phi)).collect();
         let pm = &self.pm;
         let kz: Vec<f64> = (0..n).map(|x| s2 * col.m[x] * pz[x]).collect();
         let kown: Vec<f64> = (0..n).map(|x| s2 * col.m[x] * pm[x]).collect();
@@ -322,17 +337,25 @@ mod tests {
 
     const TAU_MAX: f64 = 9.0;
 
-    /// β = 1: the linear kernel; the power kernel's β < 0 bends the budget effect.
-    const EXPONENTS: [f64; 2] = [1.0, -0.7];
-
-    fn hyper(tau_exponent: f64) -> Hyper {
-        Hyper {
+    /// The linear kernel, the power kernel's β < 0 that bends the budget effect, and the
+    /// quadratic form's rank-3 S.
+    fn kernels() -> [Hyper; 3] {
+        let linear = Hyper {
             signal_variance: 0.8,
             length_scales: vec![0.35, 0.5],
-            tau_cholesky: [0.7, 0.4, 0.3],
+            tau_cholesky: vec![0.7, 0.4, 0.3],
             noise_variance: 0.02,
-            tau_exponent,
-        }
+            tau_exponent: 1.0,
+        };
+        let power = Hyper {
+            tau_exponent: -0.7,
+            ..linear.clone()
+        };
+        let quadratic = Hyper {
+            tau_cholesky: vec![0.7, 0.4, 0.3, 0.1, 0.3, 0.2],
+            ..linear.clone()
+        };
+        [linear, power, quadratic]
     }
 
     struct Problem {
@@ -343,9 +366,9 @@ mod tests {
         post: Posterior,
     }
 
-    fn problem(n: usize, seed: u64, tau_exponent: f64) -> Problem {
+    fn problem(n: usize, seed: u64, hyper: &Hyper) -> Problem {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-        let kernel = Kernel::new(&hyper(tau_exponent), TAU_MAX);
+        let kernel = Kernel::new(hyper, TAU_MAX);
         let mut post = Posterior::prior(kernel, 0.3, 1e-10);
         let mut p = Problem {
             thetas: vec![],
@@ -391,13 +414,13 @@ mod tests {
 
     #[test]
     fn gradient_matches_finite_differences() {
-        for beta in EXPONENTS {
-            gradient_case(beta);
+        for h in kernels() {
+            gradient_case(&h);
         }
     }
 
-    fn gradient_case(beta: f64) {
-        let p = problem(15, 1, beta);
+    fn gradient_case(h: &Hyper) {
+        let p = problem(15, 1, h);
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
         let mut prime: Vec<Vec<f64>> = (0..20).map(|_| vec![rng.random(), rng.random()]).collect();
         prime.push(p.thetas[3].clone());
@@ -436,7 +459,9 @@ mod tests {
                                 / (2.0 * e);
                             assert!(
                                 (g[j] - fd).abs() < 1e-6 * (1.0 + fd.abs()),
-                                "β {beta} own {own} sign {sign} b {b} j {j} θ {theta:?}: {} vs {fd}",
+                                "L {:?} β {} own {own} sign {sign} b {b} j {j} θ {theta:?}: {} vs {fd}",
+                                h.tau_cholesky,
+                                h.tau_exponent,
                                 g[j]
                             );
                         }
@@ -451,13 +476,13 @@ mod tests {
     /// n + 1 system (linear in the new y) and y drawn from the predictive distribution.
     #[test]
     fn gis_matches_a_monte_carlo_look_ahead() {
-        for beta in EXPONENTS {
-            monte_carlo_case(beta);
+        for h in kernels() {
+            monte_carlo_case(&h);
         }
     }
 
-    fn monte_carlo_case(beta: f64) {
-        let p = problem(8, 2, beta);
+    fn monte_carlo_case(h: &Hyper) {
+        let p = problem(8, 2, h);
         let k = p.post.kernel().clone();
         let prime = vec![
             vec![0.1, 0.2],
@@ -517,7 +542,7 @@ mod tests {
                 .map(|x| sign * mean_n(x, TAU_MAX))
                 .fold(f64::NEG_INFINITY, f64::max);
             let mut rng = Xoshiro256PlusPlus::seed_from_u64(17);
-            let draws = 400_000;
+            let draws = 2_000_000;
             let (mut sum, mut sum2) = (0.0, 0.0);
             for _ in 0..draws {
                 let (u1, u2): (f64, f64) = (rng.random(), rng.random());

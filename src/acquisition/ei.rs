@@ -79,7 +79,7 @@ pub(crate) mod tests {
         let h = Hyper {
             signal_variance: 1.0,
             length_scales: vec![0.3, 0.5],
-            tau_cholesky: [1.0, 0.0, 1.0],
+            tau_cholesky: vec![1.0, 0.0, 1.0],
             noise_variance: 0.01,
             tau_exponent: 1.0,
         };

@@ -56,9 +56,10 @@ impl Arm {
     }
 }
 
-pub const FIDELITY_KERNELS: [FidelityKernel; 3] = [
+pub const FIDELITY_KERNELS: [FidelityKernel; 4] = [
     FidelityKernel::Linear,
     FidelityKernel::Power,
+    FidelityKernel::Quadratic,
     FidelityKernel::Auto,
 ];
 
@@ -66,6 +67,7 @@ pub fn kernel_name(k: FidelityKernel) -> &'static str {
     match k {
         FidelityKernel::Linear => "linear",
         FidelityKernel::Power => "power",
+        FidelityKernel::Quadratic => "quadratic",
         FidelityKernel::Auto => "auto",
     }
 }
@@ -75,7 +77,11 @@ pub fn parse_kernel(s: &str) -> Result<FidelityKernel, String> {
         .into_iter()
         .find(|&k| kernel_name(k) == s)
         .ok_or_else(|| {
-            format!("unknown fidelity kernel {s:?}: expected one of linear, power, auto")
+            let names: Vec<&str> = FIDELITY_KERNELS.into_iter().map(kernel_name).collect();
+            format!(
+                "unknown fidelity kernel {s:?}: expected one of {}",
+                names.join(", ")
+            )
         })
 }
 

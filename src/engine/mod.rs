@@ -327,7 +327,10 @@ impl Engine {
             length_scales: m.hyper.length_scales.clone(),
             fidelity_kernel: m.form,
             tau_exponent: m.hyper.tau_exponent,
-            tau_covariance: normalised_s(m.hyper.tau_cholesky),
+            tau_covariance: normalised_s(&m.hyper.tau_cholesky)[..m.form.rank()]
+                .iter()
+                .map(|row| row[..m.form.rank()].to_vec())
+                .collect(),
             tau_scale: tau_max,
             noise_variance: m.hyper.noise_variance,
             jitter: m.post.jitter(),

@@ -22,8 +22,9 @@ pub struct Fit {
     pub prior_mean: f64,
     pub signal_variance: f64,
     pub length_scales: Vec<f64>,
-    /// L = [[l00, 0], [l10, l11]] before normalisation at τ_max.
-    pub tau_cholesky: [f64; 3],
+    /// L's lower triangle row by row ([l00, l10, l11], or six entries in the quadratic form),
+    /// before normalisation at τ_max.
+    pub tau_cholesky: Vec<f64>,
     pub noise_variance: f64,
     /// The budget feature's form; fits stored before it existed are linear.
     #[serde(default)]
@@ -38,12 +39,27 @@ fn linear_exponent() -> f64 {
 }
 
 impl Fit {
+    /// What deserialising cannot check: L has the entries its form needs (a stored or
+    /// imported fit with any other count would be unusable).
+    pub fn check(&self) -> Result<(), String> {
+        let want = self.fidelity_kernel.cholesky_len();
+        if self.tau_cholesky.len() == want {
+            Ok(())
+        } else {
+            Err(format!(
+                "tau_cholesky has {} entries; the {:?} form needs {want}",
+                self.tau_cholesky.len(),
+                self.fidelity_kernel
+            ))
+        }
+    }
+
     /// The kernel's hyperparameters of this fit.
     pub fn hyper(&self) -> Hyper {
         Hyper {
             signal_variance: self.signal_variance,
             length_scales: self.length_scales.clone(),
-            tau_cholesky: self.tau_cholesky,
+            tau_cholesky: self.tau_cholesky.clone(),
             noise_variance: self.noise_variance,
             tau_exponent: self.tau_exponent,
         }
@@ -59,12 +75,13 @@ pub struct ModelSnapshot {
     pub signal_variance: f64,
     /// ρ_j in θ's units.
     pub length_scales: Vec<f64>,
-    /// The budget feature's form: φ(τ) = (1, (τ/τ_scale)^β), β = 1 for `linear`.
+    /// The budget feature's form: φ(τ) = (1, g) with g = (τ/τ_scale)^β (β = 1 for `linear`),
+    /// or (1, g, g²) for `quadratic`.
     pub fidelity_kernel: FidelityForm,
     /// β, the exponent of the budget feature.
     pub tau_exponent: f64,
-    /// S (2×2), normalised so that φ(τ_max)ᵀ S φ(τ_max) = 1.
-    pub tau_covariance: [[f64; 2]; 2],
+    /// S (2×2, or 3×3 for `quadratic`), normalised so that φ(τ_max)ᵀ S φ(τ_max) = 1.
+    pub tau_covariance: Vec<Vec<f64>>,
     /// τ_max.
     pub tau_scale: f64,
     /// λ.
@@ -137,7 +154,7 @@ impl Engine {
         if !reusable {
             let (hyper, form, prior_mean) = if t == 0 {
                 let data = self.fit_data(idx);
-                let centre = Priors::new(&data, &self.widths()).centre();
+                let centre = Priors::new(&data, &self.widths()).centre(FidelityForm::Linear);
                 (centre, FidelityForm::Linear, data.mean_y())
             } else {
                 let fit_idx = self.modelled_at(&eligible, t).idx;

@@ -297,6 +297,8 @@ fn model_snapshot_recomputes_the_predictions() {
         (FidelityKernel::Linear, 23),
         (FidelityKernel::Power, 12),
         (FidelityKernel::Power, 23),
+        (FidelityKernel::Quadratic, 12),
+        (FidelityKernel::Quadratic, 23),
     ] {
         let spec = spec(Strategy::Besd, false).with_fidelity_kernel(kernel);
         let mut e = Engine::new(spec).with_settings(small());
@@ -309,10 +311,26 @@ fn model_snapshot_recomputes_the_predictions() {
         } else {
             assert_eq!(m.tau_exponent, 1.0);
         }
-        let s = m.tau_covariance;
-        let phi = |tau: u64| [1.0, (tau as f64 / m.tau_scale).powf(m.tau_exponent)];
-        let q = |a: [f64; 2], b: [f64; 2]| {
-            a[0] * (s[0][0] * b[0] + s[0][1] * b[1]) + a[1] * (s[1][0] * b[0] + s[1][1] * b[1])
+        // φ(τ) = (1, g) or, quadratic, (1, g, g²): as many entries as S has rows.
+        let s = &m.tau_covariance;
+        let rank = if kernel == FidelityKernel::Quadratic {
+            3
+        } else {
+            2
+        };
+        assert_eq!(m.fidelity_kernel.rank(), rank);
+        assert!(
+            s.len() == rank && s.iter().all(|row| row.len() == rank),
+            "{s:?}"
+        );
+        let phi = |tau: u64| {
+            let g = (tau as f64 / m.tau_scale).powf(m.tau_exponent);
+            [1.0, g, g * g][..rank].to_vec()
+        };
+        let q = |a: Vec<f64>, b: Vec<f64>| -> f64 {
+            (0..rank)
+                .map(|i| (0..rank).map(|j| a[i] * s[i][j] * b[j]).sum::<f64>())
+                .sum()
         };
         let k = |x: &[f64], tx: u64, y: &[f64], ty: u64| {
             let r2: f64 = x

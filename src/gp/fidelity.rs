@@ -1,9 +1,13 @@
-//! The budget feature g(τ) in φ(τ) = (1, g(τ)), and the study's choice of it.
+//! The budget feature g(τ) in φ(τ) = (1, g(τ)) or (1, g(τ), g(τ)²), and the study's choice.
 //!
 //! - `linear` (the paper's): g(τ) = τ/τ_max;
 //! - `power`: g(τ) = (τ/τ_max)^β with β learned. β = 1 is the linear kernel; β < 0 expresses a
 //!   budget effect that flattens out with τ, as learning curves do (30/τ is β = −1), β near 0 one
-//!   that is linear in ln τ.
+//!   that is linear in ln τ;
+//! - `quadratic`: φ(τ) = (1, g, g²) with g = τ/τ_max and a full 3 × 3 S. The budget effect may
+//!   then differ in shape from one θ to the next (in the rank-2 forms every θ's effect is the
+//!   same curve, scaled); with three budgets it is every covariance between them, the full
+//!   coregionalisation.
 //!
 //! g(τ_max) = 1 for every β, so S's normalisation at τ_max and the meaning of σ² do not depend
 //! on the form. β's prior and box live here, beside the feature they shape.
@@ -11,9 +15,9 @@
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
-/// Which budget feature a study's model uses. `auto` fits both forms at every refit and keeps
-/// the one whose MAP objective, penalised by ½ ln n per extra hyperparameter, is lower (ties
-/// go to `linear`), so the choice is a deterministic function of the fit's data.
+/// Which budget feature a study's model uses. `auto` fits every form at every refit and keeps
+/// the one whose MAP objective, penalised by ½ ln n per extra hyperparameter, is lowest (ties
+/// go to the simpler), so the choice is a deterministic function of the fit's data.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, ToSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum FidelityKernel {
@@ -22,7 +26,9 @@ pub enum FidelityKernel {
     Linear,
     /// (τ/τ_max)^β with β learned.
     Power,
-    /// Per refit, the better of `linear` and `power` by the penalised MAP objective.
+    /// φ(τ) = (1, τ/τ_max, (τ/τ_max)²) with a full 3 × 3 S.
+    Quadratic,
+    /// Per refit, the best of `linear`, `power` and `quadratic` by the penalised MAP objective.
     Auto,
 }
 
@@ -39,6 +45,7 @@ pub enum FidelityForm {
     #[default]
     Linear,
     Power,
+    Quadratic,
 }
 
 impl FidelityForm {
@@ -47,16 +54,31 @@ impl FidelityForm {
         match choice {
             FidelityKernel::Linear => &[FidelityForm::Linear],
             FidelityKernel::Power => &[FidelityForm::Power],
-            FidelityKernel::Auto => &[FidelityForm::Linear, FidelityForm::Power],
+            FidelityKernel::Quadratic => &[FidelityForm::Quadratic],
+            FidelityKernel::Auto => &[
+                FidelityForm::Linear,
+                FidelityForm::Power,
+                FidelityForm::Quadratic,
+            ],
         }
     }
 
-    /// Hyperparameters beyond the linear kernel's.
-    pub fn extra_params(self) -> usize {
+    /// The dimension of φ(τ).
+    pub fn rank(self) -> usize {
         match self {
-            FidelityForm::Linear => 0,
-            FidelityForm::Power => 1,
+            FidelityForm::Linear | FidelityForm::Power => 2,
+            FidelityForm::Quadratic => 3,
         }
+    }
+
+    /// The entries of S's Cholesky factor L.
+    pub fn cholesky_len(self) -> usize {
+        self.rank() * (self.rank() + 1) / 2
+    }
+
+    /// Hyperparameters beyond the linear kernel's: β, or L's third row.
+    pub fn extra_params(self) -> usize {
+        self.cholesky_len() - 3 + usize::from(self == FidelityForm::Power)
     }
 }
 

@@ -1,19 +1,20 @@
 //! MAP hyperparameters (appendix A): the log marginal likelihood plus normal hyper-priors on
-//! each hyperparameter itself, maximised over u = (log σ², log ρ, log l00, l10, log l11, log λ)
-//! by multi-start L-BFGS-B with the analytic gradient.
+//! each hyperparameter itself, maximised over u = (log σ², log ρ, L's triangle, [β], log λ) by
+//! multi-start L-BFGS-B with the analytic gradient.
 //!
 //! Priors (mean, standard deviation):
 //! - σ² ~ N(c, c/2), c = max(var(y) − λ̂, var(y)/10), var(y) = s² of [`FitData::scale`]
 //!   (the spread itself; 10⁻⁶(1 + ȳ²) only when the y's have no resolvable spread);
 //! - ρ_j ~ N(w_j, w_j/2), w_j the width of θ_j's interval;
-//! - l00 ~ N(1, 1), l10 ~ N(0, 1), l11 ~ N(1, 1): weak, centred on S ∝ I, i.e. a correlation
-//!   of about 0.7 between τ → 0 and τ_max;
+//! - L's diagonal ~ N(1, 1), its off-diagonal ~ N(0, 1): weak, centred on S ∝ I, i.e. a
+//!   correlation of about 0.7 (rank 2) or 0.58 (the quadratic form) between τ → 0 and τ_max;
 //! - λ ~ N(λ̂, 2λ̂), weak; λ̂ = the mean posted y_var, posted zeros included (floored at
 //!   var(y)/100), else var(y)/10.
 //!
 //! The MAP is of the hyperparameters themselves: the log-space coordinates only help the
 //! optimiser, so no Jacobian term enters. The box for the optimiser: σ² within 10^±3 of c, ρ_j
-//! within 10^±2 of w_j, l00 and l11 in [10⁻³, 10²], |l10| ≤ 100, λ in [10⁻⁸, 10] · var(y).
+//! within 10^±2 of w_j, L's diagonal in [10⁻³, 10²], its off-diagonal within ±100, λ in
+//! [10⁻⁸, 10] · var(y).
 //! The power form's β has its prior and box in `gp/fidelity.rs`.
 
 use nalgebra::{DMatrix, DVector};
@@ -98,11 +99,14 @@ impl Normal {
 pub struct Priors {
     pub signal_variance: Normal,
     pub length_scales: Vec<Normal>,
-    pub tau_cholesky: [Normal; 3],
+    /// L's triangle at rank 3, row by row (the rank-2 forms use the first three).
+    pub tau_cholesky: [Normal; 6],
     pub noise_variance: Normal,
-    /// Box for u (lower, upper), wide around the prior centres.
-    pub lower: Vec<f64>,
-    pub upper: Vec<f64>,
+    /// Box for (σ², ρ) in u, wide around the prior centres.
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    /// λ's box in u.
+    noise_box: (f64, f64),
 }
 
 impl Priors {
@@ -125,44 +129,58 @@ impl Priors {
             lower.push((w * 1e-2).ln());
             upper.push((w * 1e2).ln());
         }
-        lower.extend([(1e-3f64).ln(), -1e2, (1e-3f64).ln(), (var * 1e-8).ln()]);
-        upper.extend([(1e2f64).ln(), 1e2, (1e2f64).ln(), (var * 10.0).ln()]);
+        let diagonal = Normal { mean: 1.0, sd: 1.0 };
+        let off = Normal { mean: 0.0, sd: 1.0 };
         Priors {
             signal_variance: Normal::half(c),
             length_scales,
-            tau_cholesky: [
-                Normal { mean: 1.0, sd: 1.0 },
-                Normal { mean: 0.0, sd: 1.0 },
-                Normal { mean: 1.0, sd: 1.0 },
-            ],
+            tau_cholesky: [diagonal, off, diagonal, off, off, diagonal],
             noise_variance: Normal {
                 mean: lambda_hat,
                 sd: 2.0 * lambda_hat,
             },
             lower,
             upper,
+            noise_box: ((var * 1e-8).ln(), (var * 10.0).ln()),
         }
     }
 
-    /// The hyperparameters at the prior centres (the model before the first fit).
-    pub fn centre(&self) -> Hyper {
+    /// The hyperparameters at the prior centres of `form` (linear's: the model before the
+    /// first fit).
+    pub fn centre(&self, form: FidelityForm) -> Hyper {
         Hyper {
             signal_variance: self.signal_variance.mean,
             length_scales: self.length_scales.iter().map(|p| p.mean).collect(),
-            tau_cholesky: [1.0, 0.0, 1.0],
+            tau_cholesky: self.tau_cholesky[..form.cholesky_len()]
+                .iter()
+                .map(|p| p.mean)
+                .collect(),
             noise_variance: self.noise_variance.mean,
             tau_exponent: fidelity::LINEAR_EXPONENT,
         }
     }
 
-    /// The optimiser's box for u in `form` (β's, from `gp/fidelity.rs`, before λ's).
+    /// The optimiser's box for u in `form`: L's diagonal in [10⁻³, 10²] (log), its
+    /// off-diagonal within ±100, β's from `gp/fidelity.rs`, λ's last.
     fn bounds(&self, form: FidelityForm) -> (Vec<f64>, Vec<f64>) {
         let (mut lower, mut upper) = (self.lower.clone(), self.upper.clone());
-        if form == FidelityForm::Power {
-            let at = lower.len() - 1;
-            lower.insert(at, fidelity::EXPONENT_BOX.0);
-            upper.insert(at, fidelity::EXPONENT_BOX.1);
+        for a in 0..form.rank() {
+            for b in 0..=a {
+                let (l, h) = if a == b {
+                    ((1e-3f64).ln(), (1e2f64).ln())
+                } else {
+                    (-1e2, 1e2)
+                };
+                lower.push(l);
+                upper.push(h);
+            }
         }
+        if form == FidelityForm::Power {
+            lower.push(fidelity::EXPONENT_BOX.0);
+            upper.push(fidelity::EXPONENT_BOX.1);
+        }
+        lower.push(self.noise_box.0);
+        upper.push(self.noise_box.1);
         (lower, upper)
     }
 
@@ -186,10 +204,18 @@ impl Priors {
             let l = h.length_scales[j];
             add(1 + j, &self.length_scales[j], l, l);
         }
-        let [l00, l10, l11] = h.tau_cholesky;
-        add(d + 1, &self.tau_cholesky[0], l00, l00);
-        add(d + 2, &self.tau_cholesky[1], l10, 1.0);
-        add(d + 3, &self.tau_cholesky[2], l11, l11);
+        for a in 0..form.rank() {
+            for b in 0..=a {
+                let i = a * (a + 1) / 2 + b;
+                let l = h.tau_cholesky[i];
+                add(
+                    d + 1 + i,
+                    &self.tau_cholesky[i],
+                    l,
+                    if a == b { l } else { 1.0 },
+                );
+            }
+        }
         add(
             last,
             &self.noise_variance,
@@ -199,7 +225,7 @@ impl Priors {
         if form == FidelityForm::Power {
             let (v, g) = fidelity::exponent_nlp(h.tau_exponent);
             total += v;
-            grad[d + 4] += g;
+            grad[d + 1 + form.cholesky_len()] += g;
         }
         total
     }
@@ -293,7 +319,7 @@ pub struct Fitted {
 /// The MAP hyperparameters from `random_starts` random starts besides the prior centre, for
 /// each form the study's `choice` fits; `auto` keeps the form with the lower objective plus
 /// ½ ln n per extra hyperparameter (a BIC-like price, so that a richer form must earn its
-/// keep), the linear form on ties. Each form draws its starts from `rng` in turn, so the
+/// keep), the simpler form on ties. Each form draws its starts from `rng` in turn, so the
 /// linear fit alone consumes the stream exactly as it always has.
 pub fn fit(
     data: &FitData,
@@ -327,7 +353,7 @@ fn fit_form(
     rng: &mut impl Rng,
 ) -> Fitted {
     let (lower, upper) = priors.bounds(form);
-    let mut centre = priors.centre();
+    let mut centre = priors.centre(form);
     if form == FidelityForm::Power {
         centre.tau_exponent = fidelity::EXPONENT_START;
     }
@@ -374,7 +400,7 @@ fn fit_form(
             objective: b.value,
         },
         None => Fitted {
-            hyper: priors.centre(),
+            hyper: priors.centre(form),
             form,
             objective: f64::INFINITY,
         },
@@ -411,7 +437,13 @@ mod tests {
         let priors = Priors::new(&data, &[1.0, 1.0]);
         let linear = vec![-1.0, -0.8, -0.3, 0.2, -0.5, -0.1, -3.0];
         let power = vec![-1.0, -0.8, -0.3, 0.2, -0.5, -0.1, -0.7, -3.0];
-        for (u, form) in [(linear, FidelityForm::Linear), (power, FidelityForm::Power)] {
+        let quadratic = vec![-1.0, -0.8, -0.3, 0.2, -0.5, -0.1, 0.4, -0.6, -0.2, -3.0];
+        for (u, form) in [
+            (linear, FidelityForm::Linear),
+            (power, FidelityForm::Power),
+            (quadratic, FidelityForm::Quadratic),
+        ] {
+            assert_eq!(u.len(), n_params(2, form));
             let nlp = |u: &[f64]| neg_log_posterior(u, form, &data, &priors, 0.4, 10.0, 1e-9);
             let (_, g) = nlp(&u);
             for i in 0..u.len() {
@@ -437,7 +469,7 @@ mod tests {
         let truth = Hyper {
             signal_variance: 1.0,
             length_scales: vec![0.15, 0.6],
-            tau_cholesky: [0.3, 0.7, 0.2],
+            tau_cholesky: vec![0.3, 0.7, 0.2],
             noise_variance: 0.01,
             tau_exponent: 1.0,
         };
@@ -524,5 +556,54 @@ mod tests {
         assert!(curve.hyper.tau_exponent < 0.0, "{curve:?}");
         let line = auto(&data(&|tau| tau / 100.0));
         assert_eq!(line.form, FidelityForm::Linear, "{line:?}");
+    }
+
+    /// Where the budget effect's shape differs from one θ to the next (here
+    /// y = f₀(θ) + (1 − s) f₁(θ) + (1 − s)² f₂(θ), s = τ/τ_max, three independent functions),
+    /// a rank-2 S cannot hold it and the linear fit calls the rest noise; `auto` keeps the
+    /// quadratic form, whose noise estimate is within a factor 3 of the truth.
+    #[test]
+    fn auto_picks_the_quadratic_form_where_the_budget_effect_depends_on_theta() {
+        // Checkpointed runs, as BESD makes them: every θ at the three budgets, so the three
+        // values at one θ pin its budget effect down.
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(4);
+        let n = 60;
+        let designs: Vec<Vec<f64>> = (0..n / 3)
+            .map(|_| vec![rng.random(), rng.random()])
+            .collect();
+        let thetas: Vec<Vec<f64>> = (0..n).map(|i| designs[i / 3].clone()).collect();
+        let taus: Vec<f64> = (0..n).map(|i| [10.0, 30.0, 100.0][i % 3]).collect();
+        let sd = 0.01;
+        let data = FitData {
+            y: (0..n)
+                .map(|i| {
+                    let (t, g) = (&thetas[i], 1.0 - taus[i] / 100.0);
+                    let e = (std::f64::consts::TAU * rng.random::<f64>()).cos()
+                        * (-2.0 * (1.0 - rng.random::<f64>()).ln()).sqrt();
+                    (3.0 * t[0]).sin()
+                        + 0.5 * t[1]
+                        + g * (2.0 * t[1]).cos()
+                        + g * g * 2.0 * (t[0] - 0.5)
+                        + sd * e
+                })
+                .collect(),
+            thetas,
+            taus,
+            v: vec![0.0; n],
+            posted: vec![],
+        };
+        let run = |choice| {
+            let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
+            fit(&data, &[1.0, 1.0], 100.0, 1e-9, 1, choice, &mut rng)
+        };
+        let auto = run(FidelityKernel::Auto);
+        assert_eq!(auto.form, FidelityForm::Quadratic, "{auto:?}");
+        let truth = sd * sd;
+        assert!(
+            (auto.hyper.noise_variance / truth).ln().abs() < 3f64.ln(),
+            "{auto:?}"
+        );
+        let linear = run(FidelityKernel::Linear);
+        assert!(linear.hyper.noise_variance > 10.0 * truth, "{linear:?}");
     }
 }

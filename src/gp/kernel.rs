@@ -1,6 +1,10 @@
-//! k((θ,τ),(θ′,τ′)) = σ² · M52(r) · φ(τ)ᵀ S φ(τ′), r² = Σ_j ((θ_j − θ′_j)/ρ_j)², φ(τ) = (1, g(τ)),
-//! g(τ) = (τ/τ_max)^β (β = 1: the paper's linear kernel; see [`super::fidelity`]),
-//! S = L Lᵀ normalised so that φ(τ_max)ᵀ S φ(τ_max) = 1.
+//! k((θ,τ),(θ′,τ′)) = σ² · M52(r) · φ(τ)ᵀ S φ(τ′), r² = Σ_j ((θ_j − θ′_j)/ρ_j)²,
+//! φ(τ) = (1, g(τ)) or, in the quadratic form, (1, g(τ), g(τ)²), g(τ) = (τ/τ_max)^β (β = 1:
+//! the paper's linear kernel; see [`super::fidelity`]), S = L Lᵀ normalised so that
+//! φ(τ_max)ᵀ S φ(τ_max) = 1.
+//!
+//! φ and S are stored at the largest rank, [`RANK`]; the rank-2 forms leave the third
+//! coordinate 0, so their numbers are exactly those of a 2 × 2 S.
 //!
 //! M52 is evaluated and differentiated as a function of r², so derivatives with respect to θ
 //! are finite (and 0) at r = 0.
@@ -8,6 +12,12 @@
 use serde::{Deserialize, Serialize};
 
 use super::fidelity::{self, FidelityForm, LINEAR_EXPONENT};
+
+/// The largest dimension of φ.
+pub const RANK: usize = 3;
+
+/// φ(τ), or Sφ(τ), padded with zeros to [`RANK`].
+pub type Features = [f64; RANK];
 
 /// The hyperparameters (σ², ρ, L, λ) in their natural units: the signal variance, the length
 /// scales of θ, the Cholesky factor of the budget covariance S and the noise variance. A MAP fit
@@ -17,8 +27,9 @@ pub struct Hyper {
     pub signal_variance: f64,
     /// ρ_j in θ's units.
     pub length_scales: Vec<f64>,
-    /// L = [[l00, 0], [l10, l11]] (any overall scale: S is normalised).
-    pub tau_cholesky: [f64; 3],
+    /// L's lower triangle row by row: [l00, l10, l11] (rank 2) or [l00, l10, l11, l20, l21, l22]
+    /// (rank 3), at any overall scale (S is normalised).
+    pub tau_cholesky: Vec<f64>,
     /// λ, the learned noise variance.
     pub noise_variance: f64,
     /// β of the budget feature g(τ) = (τ/τ_max)^β (1: the linear kernel).
@@ -28,6 +39,20 @@ pub struct Hyper {
 
 fn linear_exponent() -> f64 {
     LINEAR_EXPONENT
+}
+
+/// The rank of S that a lower triangle of `len` entries spans.
+pub fn rank_of(len: usize) -> usize {
+    match len {
+        3 => 2,
+        6 => 3,
+        _ => panic!("a budget Cholesky factor has 3 or 6 entries, not {len}"),
+    }
+}
+
+/// Where L_ab (b ≤ a) sits in the row-by-row lower triangle.
+fn tri(a: usize, b: usize) -> usize {
+    a * (a + 1) / 2 + b
 }
 
 /// M52 as a function of r².
@@ -42,6 +67,11 @@ pub fn dm52_dr2(r2: f64) -> f64 {
     -(5.0 / 6.0) * (1.0 + r) * (-r).exp()
 }
 
+/// φ(τ) for S of `rank`, given g(τ).
+fn features(g: f64, rank: usize) -> Features {
+    [1.0, g, if rank == RANK { g * g } else { 0.0 }]
+}
+
 /// The multi-fidelity covariance of the module docs, ready for evaluation (S normalised, 1/ρ²
 /// precomputed): the one function every posterior, fit and acquisition evaluates, O(n²) times
 /// a suggestion, hence the precomputation.
@@ -49,8 +79,10 @@ pub fn dm52_dr2(r2: f64) -> f64 {
 pub struct Kernel {
     pub signal_variance: f64,
     pub inv_ls2: Vec<f64>,
-    /// S, normalised at τ_max.
-    pub s: [[f64; 2]; 2],
+    /// S, normalised at τ_max (zero beyond `rank`).
+    pub s: [Features; RANK],
+    /// The dimension of φ: 2, or 3 in the quadratic form.
+    pub rank: usize,
     pub tau_max: f64,
     /// β of g(τ).
     pub tau_exponent: f64,
@@ -61,7 +93,8 @@ impl Kernel {
         Kernel {
             signal_variance: h.signal_variance,
             inv_ls2: h.length_scales.iter().map(|l| 1.0 / (l * l)).collect(),
-            s: normalised_s(h.tau_cholesky),
+            s: normalised_s(&h.tau_cholesky),
+            rank: rank_of(h.tau_cholesky.len()),
             tau_max,
             tau_exponent: h.tau_exponent,
         }
@@ -76,9 +109,9 @@ impl Kernel {
         fidelity::feature(tau, self.tau_max, self.tau_exponent)
     }
 
-    /// φ(τ) = (1, g(τ)).
-    pub fn phi(&self, tau: f64) -> [f64; 2] {
-        [1.0, self.feature(tau)]
+    /// φ(τ).
+    pub fn phi(&self, tau: f64) -> Features {
+        features(self.feature(tau), self.rank)
     }
 
     pub fn r2(&self, a: &[f64], b: &[f64]) -> f64 {
@@ -90,18 +123,13 @@ impl Kernel {
     }
 
     /// φᵀ S φ′.
-    pub fn tau_part(&self, p: [f64; 2], q: [f64; 2]) -> f64 {
-        let s = &self.s;
-        p[0] * (s[0][0] * q[0] + s[0][1] * q[1]) + p[1] * (s[1][0] * q[0] + s[1][1] * q[1])
+    pub fn tau_part(&self, p: Features, q: Features) -> f64 {
+        dot(&p, &self.s_phi(q))
     }
 
     /// S φ: k(z, (θ′, τ′)) = σ² M52 · (Sφ(τ))ᵀ φ(τ′).
-    pub fn s_phi(&self, p: [f64; 2]) -> [f64; 2] {
-        let s = &self.s;
-        [
-            s[0][0] * p[0] + s[0][1] * p[1],
-            s[1][0] * p[0] + s[1][1] * p[1],
-        ]
+    pub fn s_phi(&self, p: Features) -> Features {
+        std::array::from_fn(|i| dot(&self.s[i], &p))
     }
 
     pub fn k(&self, a: &[f64], ta: f64, b: &[f64], tb: f64) -> f64 {
@@ -125,14 +153,35 @@ impl Kernel {
     }
 }
 
-/// S = L Lᵀ / (φ(τ_max)ᵀ L Lᵀ φ(τ_max)).
-pub fn normalised_s(l: [f64; 3]) -> [[f64; 2]; 2] {
-    let [l00, l10, l11] = l;
-    let s00 = l00 * l00;
-    let s01 = l00 * l10;
-    let s11 = l10 * l10 + l11 * l11;
-    let nu = s00 + 2.0 * s01 + s11;
-    [[s00 / nu, s01 / nu], [s01 / nu, s11 / nu]]
+fn dot(a: &Features, b: &Features) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// L as a matrix from its lower triangle, zero beyond its rank.
+fn cholesky_matrix(l: &[f64]) -> [Features; RANK] {
+    let rank = rank_of(l.len());
+    let mut m = [[0.0; RANK]; RANK];
+    for a in 0..rank {
+        for b in 0..=a {
+            m[a][b] = l[tri(a, b)];
+        }
+    }
+    m
+}
+
+/// S = L Lᵀ / (φ(τ_max)ᵀ L Lᵀ φ(τ_max)); φ(τ_max) = (1, 1, 1), as g(τ_max) = 1.
+pub fn normalised_s(l: &[f64]) -> [Features; RANK] {
+    let m = cholesky_matrix(l);
+    let s: [Features; RANK] = std::array::from_fn(|i| std::array::from_fn(|j| dot(&m[i], &m[j])));
+    // Summed as s00 + 2 s01 + s11 + …, the order the rank-2 kernel always used, so that its
+    // numbers stay the same to the last bit.
+    let mut nu = 0.0;
+    for (i, row) in s.iter().enumerate() {
+        for (j, v) in row[..=i].iter().enumerate() {
+            nu += if i == j { *v } else { 2.0 * v };
+        }
+    }
+    s.map(|row| row.map(|v| v / nu))
 }
 
 /// The number of hyperparameters in the optimised vector u (see [`Params`]).
@@ -140,9 +189,9 @@ pub fn n_params(d: usize, form: FidelityForm) -> usize {
     d + 5 + form.extra_params()
 }
 
-/// The optimisation coordinates u = (log σ², log ρ_1..d, log l00, l10, log l11, [β], log λ): the
-/// positive ones in log space, L's off-diagonal and β unconstrained; β only in the power form
-/// (the linear form pins it at 1). λ is always last.
+/// The optimisation coordinates u = (log σ², log ρ_1..d, L's triangle, [β], log λ): the
+/// positive ones in log space (L's diagonal too), L's off-diagonal and β unconstrained; β only
+/// in the power form (the others pin it at 1). λ is always last.
 #[derive(Debug, Clone, Copy)]
 pub struct Params;
 
@@ -150,9 +199,12 @@ impl Params {
     pub fn to_u(h: &Hyper, form: FidelityForm) -> Vec<f64> {
         let mut u = vec![h.signal_variance.ln()];
         u.extend(h.length_scales.iter().map(|l| l.ln()));
-        u.push(h.tau_cholesky[0].ln());
-        u.push(h.tau_cholesky[1]);
-        u.push(h.tau_cholesky[2].ln());
+        for a in 0..form.rank() {
+            for b in 0..=a {
+                let l = h.tau_cholesky[tri(a, b)];
+                u.push(if a == b { l.ln() } else { l });
+            }
+        }
         if form == FidelityForm::Power {
             u.push(h.tau_exponent);
         }
@@ -161,15 +213,23 @@ impl Params {
     }
 
     pub fn from_u(u: &[f64], form: FidelityForm) -> Hyper {
-        let d = u.len() - 5 - form.extra_params();
+        let nl = form.cholesky_len();
+        let d = u.len() - 2 - nl - usize::from(form == FidelityForm::Power);
+        let mut tau_cholesky = Vec::with_capacity(nl);
+        for a in 0..form.rank() {
+            for b in 0..=a {
+                let v = u[d + 1 + tri(a, b)];
+                tau_cholesky.push(if a == b { v.exp() } else { v });
+            }
+        }
         Hyper {
             signal_variance: u[0].exp(),
             length_scales: u[1..=d].iter().map(|v| v.exp()).collect(),
-            tau_cholesky: [u[d + 1].exp(), u[d + 2], u[d + 3].exp()],
+            tau_cholesky,
             noise_variance: u[u.len() - 1].exp(),
             tau_exponent: match form {
-                FidelityForm::Linear => LINEAR_EXPONENT,
-                FidelityForm::Power => u[d + 4],
+                FidelityForm::Power => u[d + 1 + nl],
+                _ => LINEAR_EXPONENT,
             },
         }
     }
@@ -198,16 +258,18 @@ pub fn k_and_grad_u(
     }
     let m = m52(r2);
     let dm = dm52_dr2(r2);
-    // q = (Lᵀφ)·(Lᵀφ′) / |Lᵀφ_max|².
-    let [l00, l10, l11] = h.tau_cholesky;
+    // q = (Lᵀφ)·(Lᵀφ′) / |Lᵀφ_max|², φ_max = (1, 1, 1).
+    let rank = form.rank();
+    let l = cholesky_matrix(&h.tau_cholesky);
     let beta = h.tau_exponent;
-    let p = [1.0, fidelity::feature(ta, tau_max, beta)];
-    let pq = [1.0, fidelity::feature(tb, tau_max, beta)];
-    let u = [l00 * p[0] + l10 * p[1], l11 * p[1]];
-    let v = [l00 * pq[0] + l10 * pq[1], l11 * pq[1]];
-    let w = [l00 + l10, l11];
-    let num = u[0] * v[0] + u[1] * v[1];
-    let nu = w[0] * w[0] + w[1] * w[1];
+    let p = features(fidelity::feature(ta, tau_max, beta), rank);
+    let pq = features(fidelity::feature(tb, tau_max, beta), rank);
+    let lt = |x: &Features| -> Features {
+        std::array::from_fn(|c| (c..RANK).map(|r| l[r][c] * x[r]).sum())
+    };
+    let (u, v, w) = (lt(&p), lt(&pq), lt(&[1.0; RANK]));
+    let num = dot(&u, &v);
+    let nu = dot(&w, &w);
     let q = num / nu;
     let k = sig * m * q;
     grad[0] = k;
@@ -215,23 +277,22 @@ pub fn k_and_grad_u(
         // ∂r²/∂log ρ_j = −2 (Δ_j/ρ_j)².
         grad[1 + j] = sig * dm * (-2.0 * grad[1 + j]) * q;
     }
-    let dnum = [
-        p[0] * v[0] + u[0] * pq[0],
-        p[1] * v[0] + u[0] * pq[1],
-        p[1] * v[1] + u[1] * pq[1],
-    ];
-    let dnu = [2.0 * w[0], 2.0 * w[0], 2.0 * w[1]];
-    let dq: [f64; 3] = std::array::from_fn(|i| (dnum[i] - q * dnu[i]) / nu);
     let sm = sig * m;
-    grad[d + 1] = sm * dq[0] * l00;
-    grad[d + 2] = sm * dq[1];
-    grad[d + 3] = sm * dq[2] * l11;
+    for r in 0..rank {
+        for c in 0..=r {
+            // ∂num/∂L_rc = φ_r v_c + u_c φ′_r, ∂nu/∂L_rc = 2 w_c; the diagonal is in log space.
+            let dnum = p[r] * v[c] + u[c] * pq[r];
+            let dq = (dnum - q * 2.0 * w[c]) / nu;
+            grad[d + 1 + tri(r, c)] = sm * dq * if r == c { l[r][c] } else { 1.0 };
+        }
+    }
     if form == FidelityForm::Power {
         // g(τ_max) = 1 whatever β, so only num moves: ∂num/∂g_a = (l10, l11)·v, likewise for b.
         let dga = fidelity::dfeature_dexponent(ta, tau_max, beta);
         let dgb = fidelity::dfeature_dexponent(tb, tau_max, beta);
-        let dnum = (l10 * v[0] + l11 * v[1]) * dga + (l10 * u[0] + l11 * u[1]) * dgb;
-        grad[d + 4] = sm * dnum / nu;
+        let dnum =
+            (l[1][0] * v[0] + l[1][1] * v[1]) * dga + (l[1][0] * u[0] + l[1][1] * u[1]) * dgb;
+        grad[d + 1 + form.cholesky_len()] = sm * dnum / nu;
     }
     k
 }
@@ -239,14 +300,14 @@ pub fn k_and_grad_u(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::{DMatrix, SymmetricEigen};
+    use nalgebra::{DMatrix, DVector, SymmetricEigen};
     use proptest::prelude::*;
 
     fn hyper(d: usize) -> Hyper {
         Hyper {
             signal_variance: 1.7,
             length_scales: (0..d).map(|j| 0.3 + 0.2 * j as f64).collect(),
-            tau_cholesky: [0.8, -0.3, 0.5],
+            tau_cholesky: vec![0.8, -0.3, 0.5],
             noise_variance: 0.1,
             tau_exponent: 1.0,
         }
@@ -255,6 +316,13 @@ mod tests {
     fn power(d: usize, beta: f64) -> Hyper {
         Hyper {
             tau_exponent: beta,
+            ..hyper(d)
+        }
+    }
+
+    fn quadratic(d: usize) -> Hyper {
+        Hyper {
+            tau_cholesky: vec![0.8, -0.3, 0.5, 0.4, -0.6, 0.7],
             ..hyper(d)
         }
     }
@@ -274,9 +342,11 @@ mod tests {
 
     #[test]
     fn s_is_normalised_at_tau_max() {
-        let k = Kernel::new(&hyper(2), 50.0);
-        assert!((k.tau_part(k.phi(50.0), k.phi(50.0)) - 1.0).abs() < 1e-15);
-        assert!((k.prior_var(50.0) - 1.7).abs() < 1e-14);
+        for h in [hyper(2), quadratic(2)] {
+            let k = Kernel::new(&h, 50.0);
+            assert!((k.tau_part(k.phi(50.0), k.phi(50.0)) - 1.0).abs() < 1e-15);
+            assert!((k.prior_var(50.0) - 1.7).abs() < 1e-14);
+        }
     }
 
     #[test]
@@ -285,6 +355,7 @@ mod tests {
             (hyper(3), FidelityForm::Linear),
             (power(3, -1.0), FidelityForm::Power),
             (power(3, 0.4), FidelityForm::Power),
+            (quadratic(3), FidelityForm::Quadratic),
         ];
         for (h, form) in cases {
             let (a, b) = ([0.1, 0.5, -0.2], [0.4, 0.1, 0.3]);
@@ -314,17 +385,27 @@ mod tests {
                     g[i]
                 );
             }
-            // The value agrees with the Kernel form, and with φ(τ) = (1, (τ/τ_max)^β) written out.
+            // The value agrees with the Kernel form, and with φ(τ) = (1, g) or (1, g, g²),
+            // g = (τ/τ_max)^β, and S = L Lᵀ / |Lᵀ(1, …, 1)|² written out with nalgebra.
             let k = Kernel::new(&h, tmax);
             let direct = k.k(&a, ta, &b, tb);
             let v = k_and_grad_u(&h, form, &a, ta, &b, tb, tmax, &mut scratch);
             assert!((v - direct).abs() < 1e-14);
-            let s = normalised_s(h.tau_cholesky);
-            let (ga, gb) = (
-                (ta / tmax).powf(h.tau_exponent),
-                (tb / tmax).powf(h.tau_exponent),
-            );
-            let q = s[0][0] + s[0][1] * (ga + gb) + s[1][1] * ga * gb;
+            let r = form.rank();
+            let mut l = DMatrix::zeros(r, r);
+            let mut entries = h.tau_cholesky.iter();
+            for i in 0..r {
+                for j in 0..=i {
+                    l[(i, j)] = *entries.next().expect("a full triangle");
+                }
+            }
+            let s = &l * l.transpose();
+            let phi = |t: f64| {
+                let g = (t / tmax).powf(h.tau_exponent);
+                DVector::from_iterator(r, [1.0, g, g * g].into_iter().take(r))
+            };
+            let ones = DVector::from_element(r, 1.0);
+            let q = (phi(ta).transpose() * &s * phi(tb))[0] / (ones.transpose() * &s * &ones)[0];
             let by_hand = h.signal_variance * m52(k.r2(&a, &b)) * q;
             assert!((by_hand - direct).abs() < 1e-12 * direct.abs().max(1.0));
         }
@@ -332,7 +413,7 @@ mod tests {
 
     #[test]
     fn theta_gradient_matches_finite_differences_and_vanishes_at_r_zero() {
-        for h in [hyper(3), power(3, -1.3)] {
+        for h in [hyper(3), power(3, -1.3), quadratic(3)] {
             theta_gradient_case(&h);
         }
     }
@@ -360,15 +441,21 @@ mod tests {
         fn gram_matrices_are_positive_semidefinite(
             pts in prop::collection::vec((-2.0f64..2.0, -2.0f64..2.0, 1u64..=4), 1..25),
             l in (0.05f64..3.0, -3.0f64..3.0, 0.01f64..3.0),
+            third in prop::option::of((-3.0f64..3.0, -3.0f64..3.0, 0.01f64..3.0)),
             ls in (0.05f64..5.0, 0.05f64..5.0),
             beta in -3.0f64..3.0,
         ) {
+            // Rank 3 is the quadratic form, whose β is 1.
+            let (tau_cholesky, tau_exponent) = match third {
+                None => (vec![l.0, l.1, l.2], beta),
+                Some(t) => (vec![l.0, l.1, l.2, t.0, t.1, t.2], 1.0),
+            };
             let h = Hyper {
                 signal_variance: 2.0,
                 length_scales: vec![ls.0, ls.1],
-                tau_cholesky: [l.0, l.1, l.2],
+                tau_cholesky,
                 noise_variance: 0.0,
-                tau_exponent: beta,
+                tau_exponent,
             };
             let k = Kernel::new(&h, 4.0);
             let n = pts.len();

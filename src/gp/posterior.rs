@@ -16,7 +16,7 @@
 //! force is published with the model.
 
 use super::block::{self, BLOCK};
-use super::kernel::Kernel;
+use super::kernel::{Features, Kernel};
 use super::packed::PackedRows;
 use rayon::prelude::*;
 
@@ -292,7 +292,7 @@ impl Posterior {
     }
 
     /// Sφ(τ_i) of observation i.
-    pub fn s_phi(&self, i: usize) -> [f64; 2] {
+    pub fn s_phi(&self, i: usize) -> Features {
         self.kernel.s_phi(self.kernel.phi(self.taus[i]))
     }
 
@@ -400,7 +400,7 @@ mod tests {
         let h = Hyper {
             signal_variance: 1.3,
             length_scales: (0..d).map(|j| 0.4 + 0.3 * j as f64).collect(),
-            tau_cholesky: [0.9, -0.4, 0.6],
+            tau_cholesky: vec![0.9, -0.4, 0.6],
             noise_variance: 0.05,
             tau_exponent: 1.0,
         };

@@ -99,7 +99,8 @@ impl EngineGuard {
                 .map_or(0, |r| r.n);
             let engine = slot.engine.as_mut().expect("engine was just built");
             for row in self.store.fits(self.study.id).await? {
-                match serde_json::from_str::<Fit>(&row.fit) {
+                let fit = serde_json::from_str::<Fit>(&row.fit).map_err(|e| e.to_string());
+                match fit.and_then(|f| f.check().map(|()| f)) {
                     Ok(fit) => engine.restore_fit(fit),
                     Err(error) => tracing::warn!(id = row.id, %error, "unreadable stored fit"),
                 }

@@ -113,6 +113,8 @@ fn check(doc: &StudyExport, name: &str) -> ServiceResult<String> {
     }
     for (i, f) in doc.fits.iter().enumerate() {
         serde_json::from_value::<Fit>(f.fit.clone())
+            .map_err(|e| e.to_string())
+            .and_then(|fit| fit.check())
             .map_err(|e| refused(format!("fit {i}: {e}")))?;
     }
     for (i, r) in doc.recommendations.iter().enumerate() {

@@ -144,6 +144,10 @@ async fn a_bad_document_or_a_taken_name_changes_nothing() {
     let mut fit = doc.clone();
     fit["fits"][0] = json!({"fit": {"nonsense": true}, "fitted_at": 1});
     damaged.push(fit);
+    // A fit whose L has more entries than its form: readable, but no kernel can use it.
+    let mut short = doc.clone();
+    short["fits"][0]["fit"]["tau_cholesky"] = json!([0.9, 0.1, 0.5, 0.2]);
+    damaged.push(short);
     let mut seq = doc.clone();
     seq["observations"][2]["seq"] = json!(99);
     damaged.push(seq);
