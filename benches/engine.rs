@@ -1,7 +1,7 @@
 //! Engine speed (issue 3): d = 4, 3 budgets, default settings; the histories are checkpointed
 //! runs (each θ observed at all three budgets), as the simulated workers produce them.
 //! - one BESD suggestion at n = 200 and n = 2000 (model already fitted),
-//! - one MAP refit at n = 200,
+//! - one MAP refit at n = 200, of the linear kernel and of `auto` (every form, the best kept),
 //! - the posterior factorised from scratch at n = 2000 (a restarted server's first request),
 //! - one recommendation at n = 200 (argmax of the mean; the gain-per-cost figure is cached per n
 //!   and costs one suggestion the first time).
@@ -102,20 +102,26 @@ fn benches(c: &mut Criterion) {
         data.thetas.push(theta);
         data.v.push(0.001);
     }
-    g.bench_function("refit_n200", |b| {
-        b.iter(|| {
-            let mut r = Xoshiro256PlusPlus::seed_from_u64(1);
-            black_box(fit(
-                &data,
-                &[9.0; D],
-                1000.0,
-                1e-8,
-                FIT_RANDOM_STARTS,
-                FidelityKernel::Linear,
-                &mut r,
-            ))
-        })
-    });
+    // The linear kernel, and a new study's default: every form fitted, the best kept.
+    for (name, kernel) in [
+        ("refit_n200", FidelityKernel::Linear),
+        ("refit_n200_auto", FidelityKernel::Auto),
+    ] {
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                let mut r = Xoshiro256PlusPlus::seed_from_u64(1);
+                black_box(fit(
+                    &data,
+                    &[9.0; D],
+                    1000.0,
+                    1e-8,
+                    FIT_RANDOM_STARTS,
+                    kernel,
+                    &mut r,
+                ))
+            })
+        });
+    }
     let mut e2000 = engine_with(2000);
     g.bench_function("suggest_n2000", |b| {
         b.iter(|| black_box(e2000.suggest(1, &no_trials()).unwrap()))

@@ -122,14 +122,19 @@ impl Kernel {
             .sum()
     }
 
-    /// φᵀ S φ′.
+    /// φᵀ S φ′, over the form's rank only (evaluated O(n²) times a suggestion).
     pub fn tau_part(&self, p: Features, q: Features) -> f64 {
-        dot(&p, &self.s_phi(q))
+        let sq = self.s_phi(q);
+        (0..self.rank).map(|i| p[i] * sq[i]).sum()
     }
 
     /// S φ: k(z, (θ′, τ′)) = σ² M52 · (Sφ(τ))ᵀ φ(τ′).
     pub fn s_phi(&self, p: Features) -> Features {
-        std::array::from_fn(|i| dot(&self.s[i], &p))
+        let mut out = [0.0; RANK];
+        for (o, row) in out.iter_mut().zip(&self.s[..self.rank]) {
+            *o = (0..self.rank).map(|j| row[j] * p[j]).sum();
+        }
+        out
     }
 
     pub fn k(&self, a: &[f64], ta: f64, b: &[f64], tb: f64) -> f64 {
