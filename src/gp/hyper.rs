@@ -21,7 +21,7 @@ use nalgebra::{DMatrix, DVector};
 use rand::Rng;
 
 use super::fidelity::{self, FidelityForm, FidelityKernel};
-use super::kernel::{k_and_grad_u, n_params, Hyper, Params};
+use super::kernel::{k_and_grad_u, n_params, triangle, Hyper, Params};
 use crate::optimize::{minimize, Minimum, Settings};
 use rayon::prelude::*;
 
@@ -164,16 +164,14 @@ impl Priors {
     /// off-diagonal within ±100, β's from `gp/fidelity.rs`, λ's last.
     fn bounds(&self, form: FidelityForm) -> (Vec<f64>, Vec<f64>) {
         let (mut lower, mut upper) = (self.lower.clone(), self.upper.clone());
-        for a in 0..form.rank() {
-            for b in 0..=a {
-                let (l, h) = if a == b {
-                    ((1e-3f64).ln(), (1e2f64).ln())
-                } else {
-                    (-1e2, 1e2)
-                };
-                lower.push(l);
-                upper.push(h);
-            }
+        for (a, b) in triangle(form.rank()) {
+            let (l, h) = if a == b {
+                ((1e-3f64).ln(), (1e2f64).ln())
+            } else {
+                (-1e2, 1e2)
+            };
+            lower.push(l);
+            upper.push(h);
         }
         if form == FidelityForm::Power {
             lower.push(fidelity::EXPONENT_BOX.0);
@@ -204,17 +202,14 @@ impl Priors {
             let l = h.length_scales[j];
             add(1 + j, &self.length_scales[j], l, l);
         }
-        for a in 0..form.rank() {
-            for b in 0..=a {
-                let i = a * (a + 1) / 2 + b;
-                let l = h.tau_cholesky[i];
-                add(
-                    d + 1 + i,
-                    &self.tau_cholesky[i],
-                    l,
-                    if a == b { l } else { 1.0 },
-                );
-            }
+        for (i, (a, b)) in triangle(form.rank()).enumerate() {
+            let l = h.tau_cholesky[i];
+            add(
+                d + 1 + i,
+                &self.tau_cholesky[i],
+                l,
+                if a == b { l } else { 1.0 },
+            );
         }
         add(
             last,

@@ -50,9 +50,10 @@ pub fn rank_of(len: usize) -> usize {
     }
 }
 
-/// Where L_ab (b ≤ a) sits in the row-by-row lower triangle.
-fn tri(a: usize, b: usize) -> usize {
-    a * (a + 1) / 2 + b
+/// The entries (a, b), b ≤ a, of a lower triangle with `rank` rows, in their storage order
+/// (row by row): the i-th item is stored at index i.
+pub fn triangle(rank: usize) -> impl Iterator<Item = (usize, usize)> {
+    (0..rank).flat_map(|a| (0..=a).map(move |b| (a, b)))
 }
 
 /// M52 as a function of r².
@@ -164,12 +165,9 @@ fn dot(a: &Features, b: &Features) -> f64 {
 
 /// L as a matrix from its lower triangle, zero beyond its rank.
 fn cholesky_matrix(l: &[f64]) -> [Features; RANK] {
-    let rank = rank_of(l.len());
     let mut m = [[0.0; RANK]; RANK];
-    for a in 0..rank {
-        for b in 0..=a {
-            m[a][b] = l[tri(a, b)];
-        }
+    for ((a, b), v) in triangle(rank_of(l.len())).zip(l) {
+        m[a][b] = *v;
     }
     m
 }
@@ -204,11 +202,8 @@ impl Params {
     pub fn to_u(h: &Hyper, form: FidelityForm) -> Vec<f64> {
         let mut u = vec![h.signal_variance.ln()];
         u.extend(h.length_scales.iter().map(|l| l.ln()));
-        for a in 0..form.rank() {
-            for b in 0..=a {
-                let l = h.tau_cholesky[tri(a, b)];
-                u.push(if a == b { l.ln() } else { l });
-            }
+        for ((a, b), l) in triangle(form.rank()).zip(&h.tau_cholesky) {
+            u.push(if a == b { l.ln() } else { *l });
         }
         if form == FidelityForm::Power {
             u.push(h.tau_exponent);
@@ -220,13 +215,10 @@ impl Params {
     pub fn from_u(u: &[f64], form: FidelityForm) -> Hyper {
         let nl = form.cholesky_len();
         let d = u.len() - 2 - nl - usize::from(form == FidelityForm::Power);
-        let mut tau_cholesky = Vec::with_capacity(nl);
-        for a in 0..form.rank() {
-            for b in 0..=a {
-                let v = u[d + 1 + tri(a, b)];
-                tau_cholesky.push(if a == b { v.exp() } else { v });
-            }
-        }
+        let tau_cholesky = triangle(form.rank())
+            .zip(&u[d + 1..d + 1 + nl])
+            .map(|((a, b), v)| if a == b { v.exp() } else { *v })
+            .collect();
         Hyper {
             signal_variance: u[0].exp(),
             length_scales: u[1..=d].iter().map(|v| v.exp()).collect(),
@@ -283,13 +275,11 @@ pub fn k_and_grad_u(
         grad[1 + j] = sig * dm * (-2.0 * grad[1 + j]) * q;
     }
     let sm = sig * m;
-    for r in 0..rank {
-        for c in 0..=r {
-            // ∂num/∂L_rc = φ_r v_c + u_c φ′_r, ∂nu/∂L_rc = 2 w_c; the diagonal is in log space.
-            let dnum = p[r] * v[c] + u[c] * pq[r];
-            let dq = (dnum - q * 2.0 * w[c]) / nu;
-            grad[d + 1 + tri(r, c)] = sm * dq * if r == c { l[r][c] } else { 1.0 };
-        }
+    for (i, (r, c)) in triangle(rank).enumerate() {
+        // ∂num/∂L_rc = φ_r v_c + u_c φ′_r, ∂nu/∂L_rc = 2 w_c; the diagonal is in log space.
+        let dnum = p[r] * v[c] + u[c] * pq[r];
+        let dq = (dnum - q * 2.0 * w[c]) / nu;
+        grad[d + 1 + i] = sm * dq * if r == c { l[r][c] } else { 1.0 };
     }
     if form == FidelityForm::Power {
         // g(τ_max) = 1 whatever β, so only num moves: ∂num/∂g_a = (l10, l11)·v, likewise for b.
