@@ -6,10 +6,10 @@
 //! over a discretisation Θ′ fixed for the whole suggestion, plus (optionally) the candidate's
 //! own θ at τ_max, whose a and b then move with θ and enter the gradient.
 //!
-//! The kernel factorises as k(x, (θ, τ)) = σ² M52(θ_x, θ) (Sφ_x)ᵀ φ(τ), linear in φ(τ)
-//! (dimension r: 2, or 3 in the quadratic form): r solves per θ give the covariances at every
-//! budget. For one budget the gradient costs one
-//! more solve, by the adjoint e = K⁻¹ K(X, Θ′) g instead of d solves for ∂k/∂θ.
+//! The kernel factorises as k(x, (θ, τ)) = σ² M52(θ_x, θ) (Sφ_x)ᵀ φ(τ), linear in φ(τ) of
+//! dimension r (2, or 3 in the quadratic form): r solves per θ give the covariances at every
+//! budget. For one budget the gradient costs one more solve, by the adjoint
+//! e = K⁻¹ K(X, Θ′) g instead of d solves for ∂k/∂θ.
 //!
 //! K(Θ′ at τ_max, X) is σ² M52(θ′_i, θ_x) · (Sφ_x)·φ(τ_max): the M52 factor depends on θ_x
 //! alone, so it is stored once per distinct observed θ, not per observation, and its
@@ -19,7 +19,7 @@
 
 use crate::acquisition::kg::Kg;
 use crate::acquisition::prime_block::PrimeBlock;
-use crate::gp::kernel::{dm52_dr2, m52, Features};
+use crate::gp::kernel::{dm52_dr2, m52, Features, RANK};
 use crate::gp::posterior::{dot, Posterior};
 
 /// One budget as the acquisition sees it.
@@ -193,7 +193,7 @@ impl<'a> Besd<'a> {
             let us = &u[r * t_i..r * (t_i + 1)];
             let cs = &prod[r * t_i..r * (t_i + 1)];
             // Q_pq = A_pᵀ K⁻¹ A_q, and the own line's k(X, (θ, τ_max)) = Σ_q A_q.
-            let mut qm = [[0.0; 3]; 3];
+            let mut qm = [[0.0; RANK]; RANK];
             for p in 0..r {
                 for q in p..r {
                     qm[p][q] = dot(&ks[p], &us[q]);
