@@ -11,7 +11,7 @@ use std::time::Duration;
 
 use besd::engine::{Engine, Observation, Settings, Trial, FIT_RANDOM_STARTS};
 use besd::gp::fidelity::FidelityKernel;
-use besd::gp::hyper::{fit, FitData};
+use besd::gp::hyper::{fit, FitData, Starts};
 use besd::space::{Goal, Param, Space, Strategy, StudySpec};
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use rand::{Rng, SeedableRng};
@@ -102,25 +102,29 @@ fn benches(c: &mut Criterion) {
         data.thetas.push(theta);
         data.v.push(0.001);
     }
-    // The linear kernel, and a new study's default: every form fitted, the best kept.
+    // The linear kernel, and a new study's default: every form fitted, the best kept. Each
+    // starts, as in the engine, from the fit at the threshold before (182) too.
     for (name, kernel) in [
         ("refit_n200", FidelityKernel::Linear),
         ("refit_n200_auto", FidelityKernel::Auto),
     ] {
-        g.bench_function(name, |b| {
-            b.iter(|| {
-                let mut r = Xoshiro256PlusPlus::seed_from_u64(1);
-                black_box(fit(
-                    &data,
-                    &[9.0; D],
-                    1000.0,
-                    1e-8,
-                    FIT_RANDOM_STARTS,
-                    kernel,
-                    &mut r,
-                ))
-            })
-        });
+        let fit_on = |data: &FitData, starts| {
+            let mut r = Xoshiro256PlusPlus::seed_from_u64(1);
+            fit(data, &[9.0; D], 1000.0, 1e-8, starts, kernel, &mut r)
+        };
+        let head = FitData {
+            thetas: data.thetas[..182].to_vec(),
+            taus: data.taus[..182].to_vec(),
+            y: data.y[..182].to_vec(),
+            v: data.v[..182].to_vec(),
+            posted: vec![],
+        };
+        let before = fit_on(&head, Starts::random(FIT_RANDOM_STARTS));
+        let starts = Starts {
+            random: FIT_RANDOM_STARTS,
+            warm: Some((&before.hyper, before.form)),
+        };
+        g.bench_function(name, |b| b.iter(|| black_box(fit_on(&data, starts))));
     }
     let mut e2000 = engine_with(2000);
     g.bench_function("suggest_n2000", |b| {

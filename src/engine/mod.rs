@@ -10,10 +10,10 @@
 //! - [`model_cache`]: the refit schedule and the posterior in force. Below the first refit
 //!   threshold (n < 5) the hyperparameters sit at their prior centres; from then on each
 //!   threshold of n (5, 10, 15, 20, then every 10 %) gets one MAP fit on the observations up to
-//!   it, seeded from (seed, n), made once, handed out by `take_new_fits` and accepted back by
-//!   `restore_fit`; between thresholds observations are appended to the Cholesky factor in
-//!   O(n²), lazily, on the next request that needs the model. The model is shared (`Arc`), and
-//!   so is its factor: requests never copy it.
+//!   it, seeded from (seed, n) and started from the fit before it too, made once, handed out
+//!   by `take_new_fits` and accepted back by `restore_fit`; between thresholds observations are
+//!   appended to the Cholesky factor in O(n²), lazily, on the next request that needs the
+//!   model. The model is shared (`Arc`), and so is its factor: requests never copy it.
 //! - [`initial_design`]: a Latin hypercube extended by further hypercubes while results are
 //!   awaited (not for hyperband, whose first rungs are hypercubes).
 //! - [`fantasy`]: the kriging believer, which lets the pending trials and the earlier picks of

@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{subsample, Engine, EngineError};
 use crate::gp::fidelity::{FidelityForm, LINEAR_EXPONENT};
-use crate::gp::hyper::{self, Priors};
+use crate::gp::hyper::{self, Priors, Starts};
 use crate::gp::kernel::{Hyper, Kernel};
 use crate::gp::posterior::Posterior;
 use crate::seed::{engine_stream, Purpose};
@@ -113,7 +113,7 @@ const BASE_JITTER: f64 = 1e-8;
 /// budget): the marginal likelihood costs O(n³) per evaluation, and a few hundred points pin
 /// down d + 5 hyperparameters well.
 const FIT_CAP: usize = 300;
-/// Random starts besides the prior centre; the two runs go in parallel on two cores.
+/// Random starts besides the prior centre and the fit before; the runs go in parallel.
 pub const FIT_RANDOM_STARTS: usize = 1;
 
 /// The largest refit threshold ≤ n (0 if none): 5, 10, 15, 20, then every 10 % growth.
@@ -222,12 +222,23 @@ impl Engine {
         let widths = self.widths();
         let tau_max = self.spec.space.tau_max() as f64;
         let jitter = BASE_JITTER * Priors::new(&data, &widths).signal_variance.mean;
+        // The latest fit before this one, in this fit's units.
+        let warm = self.fits.range(..t).next_back().map(|(_, f)| {
+            let mut h = f.hyper();
+            h.signal_variance /= scale * scale;
+            h.noise_variance /= scale * scale;
+            (h, f.fidelity_kernel)
+        });
+        let starts = Starts {
+            random: FIT_RANDOM_STARTS,
+            warm: warm.as_ref().map(|(h, form)| (h, *form)),
+        };
         let fitted = hyper::fit(
             &data,
             &widths,
             tau_max,
             jitter,
-            FIT_RANDOM_STARTS,
+            starts,
             self.spec.fidelity_kernel,
             &mut rng,
         );

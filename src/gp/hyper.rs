@@ -92,6 +92,9 @@ impl Normal {
     }
 }
 
+/// How far inside its box, in u, a fit must end to be a refit's start.
+const EDGE: f64 = 0.1;
+
 /// The priors of the MAP fit, centred by the data (its y spread and the parameters' ranges),
 /// with the box the optimiser searches in. They keep a fit on few points from collapsing
 /// (length scales to zero or infinity, all noise or none).
@@ -180,6 +183,15 @@ impl Priors {
         lower.push(self.noise_box.0);
         upper.push(self.noise_box.1);
         (lower, upper)
+    }
+
+    /// Whether `h` lies inside `form`'s box by more than a tenth in u (10 % of a scale).
+    fn holds_inside(&self, h: &Hyper, form: FidelityForm) -> bool {
+        let (lower, upper) = self.bounds(form);
+        Params::to_u(h, form)
+            .iter()
+            .zip(lower.iter().zip(&upper))
+            .all(|(u, (l, h))| *u > l + EDGE && *u < h - EDGE)
     }
 
     /// −log prior at u, and its gradient in u (β's term in the power form, λ's last).
@@ -311,7 +323,24 @@ pub struct Fitted {
     pub objective: f64,
 }
 
-/// The MAP hyperparameters from `random_starts` random starts besides the prior centre, for
+/// Where a fit's optimiser starts, besides the prior centre.
+#[derive(Debug, Clone, Copy)]
+pub struct Starts<'a> {
+    /// Random starts around the centre.
+    pub random: usize,
+    /// The previous fit (its hyperparameters in this fit's units, and its form): a refit that
+    /// starts there keeps the mode it had unless the new data favour another (a mode switch
+    /// on a few more points moves the recommendation across the space for nothing).
+    pub warm: Option<(&'a Hyper, FidelityForm)>,
+}
+
+impl Starts<'_> {
+    pub fn random(random: usize) -> Self {
+        Starts { random, warm: None }
+    }
+}
+
+/// The MAP hyperparameters from the prior centre and `starts`, for
 /// each form the study's `choice` fits; `auto` keeps the form with the lower objective plus
 /// ½ ln n per extra hyperparameter (a BIC-like price, so that a richer form must earn its
 /// keep), the simpler form on ties. Each form draws its starts from `rng` in turn, so the
@@ -321,15 +350,24 @@ pub fn fit(
     widths: &[f64],
     tau_max: f64,
     jitter: f64,
-    random_starts: usize,
+    starts: Starts,
     choice: FidelityKernel,
     rng: &mut impl Rng,
 ) -> Fitted {
     let priors = Priors::new(data, widths);
+    // A fit on the box's edge (a length scale or λ at its floor, say) was stopped by the box,
+    // not by the data: started there, a refit would keep that degenerate mode, which a fresh
+    // start can leave.
+    let starts = Starts {
+        warm: starts
+            .warm
+            .filter(|&(h, from)| priors.holds_inside(h, from)),
+        ..starts
+    };
     let penalty = 0.5 * (data.len().max(1) as f64).ln();
     let mut best: Option<(f64, Fitted)> = None;
     for &form in FidelityForm::candidates(choice) {
-        let f = fit_form(data, &priors, form, tau_max, jitter, random_starts, rng);
+        let f = fit_form(data, &priors, form, tau_max, jitter, starts, rng);
         let score = f.objective + penalty * form.extra_params() as f64;
         if best.as_ref().is_none_or(|(b, _)| score < *b) {
             best = Some((score, f));
@@ -344,7 +382,7 @@ fn fit_form(
     form: FidelityForm,
     tau_max: f64,
     jitter: f64,
-    random_starts: usize,
+    starts: Starts,
     rng: &mut impl Rng,
 ) -> Fitted {
     let (lower, upper) = priors.bounds(form);
@@ -353,19 +391,28 @@ fn fit_form(
         centre.tau_exponent = fidelity::EXPONENT_START;
     }
     let centre = Params::to_u(&centre, form);
-    let mut starts = vec![centre.clone()];
-    for _ in 0..random_starts {
-        starts.push(
+    let clamp = |u: Vec<f64>| -> Vec<f64> {
+        u.iter()
+            .zip(lower.iter().zip(&upper))
+            .map(|(v, (l, h))| v.clamp(*l, *h))
+            .collect()
+    };
+    let mut points = vec![centre.clone()];
+    for _ in 0..starts.random {
+        points.push(clamp(
             centre
                 .iter()
-                .zip(lower.iter().zip(&upper))
-                .map(|(c, (l, h))| (c + rng.random_range(-1.5..1.5)).clamp(*l, *h))
+                .map(|c| c + rng.random_range(-1.5..1.5))
                 .collect(),
-        );
+        ));
+    }
+    // Last, so that the random draws and the order of equal optima are as without it.
+    if let Some((h, from)) = starts.warm {
+        points.push(clamp(Params::to_u(&recast(h, from, form), form)));
     }
     let m = data.mean_y();
     // The starts run in parallel; the best is taken in start order, so the fit is deterministic.
-    let runs: Vec<Option<Minimum>> = starts
+    let runs: Vec<Option<Minimum>> = points
         .par_iter()
         .map(|s| {
             minimize(
@@ -399,6 +446,34 @@ fn fit_form(
             form,
             objective: f64::INFINITY,
         },
+    }
+}
+
+/// Hyperparameters of one form as a start for another: L cut to the form's rank or padded with
+/// zeros (a diagonal at the box's floor once clamped), so that a rank-2 fit recast as quadratic
+/// is the same model; β kept by the power form alone (the others fix it at 1).
+fn recast(h: &Hyper, from: FidelityForm, form: FidelityForm) -> Hyper {
+    let tau_cholesky = triangle(form.rank())
+        .zip(
+            h.tau_cholesky
+                .iter()
+                .map(Some)
+                .chain(std::iter::repeat(None)),
+        )
+        .map(|((a, b), l)| match l {
+            Some(l) => *l,
+            None if a == b => f64::MIN_POSITIVE,
+            None => 0.0,
+        })
+        .collect();
+    Hyper {
+        tau_cholesky,
+        tau_exponent: if form == FidelityForm::Power && from == FidelityForm::Power {
+            h.tau_exponent
+        } else {
+            fidelity::LINEAR_EXPONENT
+        },
+        ..h.clone()
     }
 }
 
@@ -503,7 +578,7 @@ mod tests {
             &[1.0, 1.0],
             10.0,
             1e-9,
-            1,
+            Starts::random(1),
             FidelityKernel::Linear,
             &mut rng,
         )
@@ -541,7 +616,7 @@ mod tests {
                 &[1.0, 1.0],
                 100.0,
                 1e-9,
-                1,
+                Starts::random(1),
                 FidelityKernel::Auto,
                 &mut rng,
             )
@@ -589,7 +664,15 @@ mod tests {
         };
         let run = |choice| {
             let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
-            fit(&data, &[1.0, 1.0], 100.0, 1e-9, 1, choice, &mut rng)
+            fit(
+                &data,
+                &[1.0, 1.0],
+                100.0,
+                1e-9,
+                Starts::random(1),
+                choice,
+                &mut rng,
+            )
         };
         let auto = run(FidelityKernel::Auto);
         assert_eq!(auto.form, FidelityForm::Quadratic, "{auto:?}");
@@ -600,5 +683,122 @@ mod tests {
         );
         let linear = run(FidelityKernel::Linear);
         assert!(linear.hyper.noise_variance > 10.0 * truth, "{linear:?}");
+    }
+
+    /// A fit recast for another form is the same model: β = 1 for the power form, a third row
+    /// of L at zero for the quadratic one.
+    #[test]
+    fn a_fit_recast_for_another_form_is_the_same_model() {
+        let h = Hyper {
+            signal_variance: 1.3,
+            length_scales: vec![0.4, 0.7],
+            tau_cholesky: vec![0.3, 0.7, 0.2],
+            noise_variance: 0.01,
+            tau_exponent: 1.0,
+        };
+        let linear = Kernel::new(&h, 10.0);
+        for form in [FidelityForm::Power, FidelityForm::Quadratic] {
+            let r = recast(&h, FidelityForm::Linear, form);
+            assert_eq!(r.tau_cholesky.len(), form.cholesky_len());
+            let k = Kernel::new(&r, 10.0);
+            for (a, ta, b, tb) in [
+                ([0.1, 0.2], 3.0, [0.5, 0.9], 10.0),
+                ([0.3, 0.3], 1.0, [0.3, 0.4], 6.0),
+            ] {
+                let (want, got) = (linear.k(&a, ta, &b, tb), k.k(&a, ta, &b, tb));
+                assert!(
+                    (got - want).abs() < 1e-12 * want.abs(),
+                    "{form:?}: {got} {want}"
+                );
+            }
+        }
+        // Back from the quadratic form: L's leading block, and a power fit keeps its β.
+        let q = Hyper {
+            tau_cholesky: vec![0.3, 0.7, 0.2, 0.1, -0.4, 0.5],
+            ..h.clone()
+        };
+        let back = recast(&q, FidelityForm::Quadratic, FidelityForm::Linear);
+        assert_eq!(back.tau_cholesky, vec![0.3, 0.7, 0.2]);
+        let p = Hyper {
+            tau_exponent: -0.6,
+            ..h.clone()
+        };
+        assert_eq!(
+            recast(&p, FidelityForm::Power, FidelityForm::Power).tau_exponent,
+            -0.6
+        );
+        assert_eq!(
+            recast(&p, FidelityForm::Power, FidelityForm::Linear).tau_exponent,
+            1.0
+        );
+    }
+
+    /// Data with two explanations, a fast wave in θ₁ (short ρ₁, little noise) or noise (long
+    /// ρ₁): from the prior centre the optimiser settles for noise; started at the wave's
+    /// hyperparameters, as a refit starts at the fit before it, it keeps the better mode.
+    #[test]
+    fn a_warm_start_keeps_the_better_mode() {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
+        let n = 120;
+        let thetas: Vec<Vec<f64>> = (0..n).map(|_| vec![rng.random(), rng.random()]).collect();
+        let data = FitData {
+            y: thetas
+                .iter()
+                .map(|t| (60.0 * t[0]).sin() + 0.3 * t[1] + 0.01 * (rng.random::<f64>() - 0.5))
+                .collect(),
+            thetas,
+            taus: vec![10.0; n],
+            v: vec![0.0; n],
+            posted: vec![],
+        };
+        let form = FidelityForm::Linear;
+        let run = |starts| {
+            let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
+            fit(
+                &data,
+                &[1.0, 1.0],
+                10.0,
+                1e-9,
+                starts,
+                FidelityKernel::Linear,
+                &mut rng,
+            )
+        };
+        let cold = run(Starts::random(0));
+        let wave = Hyper {
+            signal_variance: 0.5,
+            length_scales: vec![0.03, 1.0],
+            tau_cholesky: vec![1.0, 0.0, 1.0],
+            noise_variance: 1e-4,
+            tau_exponent: 1.0,
+        };
+        let priors = Priors::new(&data, &[1.0, 1.0]);
+        let at_wave = neg_log_posterior(
+            &Params::to_u(&wave, form),
+            form,
+            &data,
+            &priors,
+            data.mean_y(),
+            10.0,
+            1e-9,
+        )
+        .0;
+        assert!(at_wave < cold.objective - 10.0, "{at_wave} {cold:?}");
+        let warm = run(Starts {
+            random: 0,
+            warm: Some((&wave, form)),
+        });
+        assert!(warm.objective <= at_wave, "{warm:?}");
+        assert!(warm.hyper.length_scales[0] < 0.2, "{warm:?}");
+        // The same fit with ρ₂ on its box's floor is no start: the refit is the cold one.
+        let edge = Hyper {
+            length_scales: vec![0.03, 0.01],
+            ..wave.clone()
+        };
+        let at_edge = run(Starts {
+            random: 0,
+            warm: Some((&edge, form)),
+        });
+        assert_eq!(at_edge.objective, cold.objective, "{at_edge:?}");
     }
 }
