@@ -130,3 +130,24 @@ pub fn run(
         elapsed: start.elapsed(),
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::space::Strategy;
+
+    /// Branin's seed 7 at half the default budget, a history on which `auto`'s quadratic fit
+    /// once correlated the short runs negatively with τ_max and recommended the corner (10, 15),
+    /// 145 above the minimum, from its short runs alone (BENCHMARKS.md, 2026-12-22).
+    #[test]
+    fn auto_does_not_recommend_from_budgets_that_disagree() {
+        let arm = Arm {
+            strategy: Strategy::Besd,
+            fidelity_kernel: None,
+        };
+        let problem = Problem::Branin;
+        let r = run(problem, &arm, 7, 1500.0, 0.05, &Scorer::new(problem)).unwrap();
+        let last = r.records.last().unwrap();
+        assert!(last.regret < 20.0, "{last:?}");
+    }
+}

@@ -17,7 +17,8 @@ use utoipa::ToSchema;
 
 /// Which budget feature a study's model uses. `auto` fits every form at every refit and keeps
 /// the one whose MAP objective, penalised by ½ ln n per extra hyperparameter, is lowest (ties
-/// go to the simpler), so the choice is a deterministic function of the fit's data.
+/// go to the simpler), a quadratic fit only if it correlates every budget positively with
+/// τ_max, so the choice is a deterministic function of the fit's data.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, ToSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum FidelityKernel {

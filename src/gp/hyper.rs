@@ -21,7 +21,7 @@ use nalgebra::{DMatrix, DVector};
 use rand::Rng;
 
 use super::fidelity::{self, FidelityForm, FidelityKernel};
-use super::kernel::{k_and_grad_u, n_params, triangle, Hyper, Params};
+use super::kernel::{k_and_grad_u, n_params, triangle, Hyper, Kernel, Params};
 use crate::optimize::{minimize, Minimum, Settings};
 use rayon::prelude::*;
 
@@ -343,8 +343,9 @@ impl Starts<'_> {
 /// The MAP hyperparameters from the prior centre and `starts`, for
 /// each form the study's `choice` fits; `auto` keeps the form with the lower objective plus
 /// ½ ln n per extra hyperparameter (a BIC-like price, so that a richer form must earn its
-/// keep), the simpler form on ties. Each form draws its starts from `rng` in turn, so the
-/// linear fit alone consumes the stream exactly as it always has.
+/// keep), the simpler form on ties; a quadratic fit whose budgets disagree
+/// ([`budgets_agree`]) only if no other form is fitted. Each form draws its starts from `rng`
+/// in turn, so the linear fit alone consumes the stream exactly as it always has.
 pub fn fit(
     data: &FitData,
     widths: &[f64],
@@ -365,15 +366,33 @@ pub fn fit(
         ..starts
     };
     let penalty = 0.5 * (data.len().max(1) as f64).ln();
-    let mut best: Option<(f64, Fitted)> = None;
+    // Ranked first by whether a quadratic fit's budgets disagree, then by the penalised
+    // objective. The rank-2 forms are not held to it: README's walkthrough reaches its learning
+    // curve through a power fit that disagrees (docs/model.md).
+    let mut best: Option<((bool, f64), Fitted)> = None;
     for &form in FidelityForm::candidates(choice) {
         let f = fit_form(data, &priors, form, tau_max, jitter, starts, rng);
         let score = f.objective + penalty * form.extra_params() as f64;
-        if best.as_ref().is_none_or(|(b, _)| score < *b) {
-            best = Some((score, f));
+        let disagrees =
+            form == FidelityForm::Quadratic && !budgets_agree(&f.hyper, &data.taus, tau_max);
+        let key = (disagrees, score);
+        if best.as_ref().is_none_or(|(b, _)| key < *b) {
+            best = Some((key, f));
         }
     }
     best.expect("every choice has a form").1
+}
+
+/// Whether the fit correlates the result at every budget of the data positively with the
+/// result at τ_max. A fit that does not says that a design that does better on a short run
+/// does worse on a full one, everywhere in Θ: with few full runs the quadratic form's free S
+/// can buy a better objective that way, and its μ(θ, τ_max) then turns a design's bad short
+/// runs into a predicted optimum (Branin, seed 7: the quadratic fit correlated τ = 10 with
+/// τ_max at −0.91 and recommended the corner where f is 145 above the minimum).
+fn budgets_agree(h: &Hyper, taus: &[f64], tau_max: f64) -> bool {
+    let k = Kernel::new(h, tau_max);
+    let top = k.phi(tau_max);
+    taus.iter().all(|&t| k.tau_part(k.phi(t), top) >= 0.0)
 }
 
 fn fit_form(
@@ -480,7 +499,6 @@ fn recast(h: &Hyper, from: FidelityForm, form: FidelityForm) -> Hyper {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::gp::kernel::Kernel;
     use rand::SeedableRng;
     use rand_xoshiro::Xoshiro256PlusPlus;
 
