@@ -131,8 +131,10 @@ fn writes_consistent_csv_and_the_same_files_on_any_number_of_threads() {
         assert!((r[6].parse::<f64>().unwrap() - se).abs() <= 1e-12 * se.max(1.0));
         let share: f64 = r[7].parse().unwrap();
         if r[0] == "demo" {
-            // README's initial design: 4 points at each of 100, 300 and 1000.
-            assert!((share - 5600.0 / 6000.0).abs() < 1e-12, "{r:?}");
+            // A new study's cost-aware design of 3 points: besd's ladder runs all 3 at 100
+            // and 2 at each of 300 and 1000; random's runs the 3 at τ_max = 1000.
+            let spent = if r[1] == "besd" { 2900.0 } else { 3000.0 };
+            assert!((share - spent / 6000.0).abs() < 1e-12, "{r:?}");
         } else {
             // The paper's 10 checkpointed runs at τ_max = 1000 with 20 replications.
             assert!((share - 200_000.0 / 300_000.0).abs() < 1e-12, "{r:?}");

@@ -129,11 +129,12 @@ impl Problem {
         Space::new(params, budgets, None).expect("the problem tables are valid")
     }
 
-    /// The initial design a run's study gets: README's 4 for the demo, the paper's 10 on the
-    /// grids (as `besd experiment`), a new study's default elsewhere.
+    /// The initial design a run's study gets: the paper's 10 on the grids (as `besd
+    /// experiment`), a new study's default on the functions. The demo too: README's
+    /// walkthrough asks for 4 points at every budget, 93 % of this budget before any arm
+    /// chooses, which would leave nothing to compare (its own check is the walkthrough's).
     pub fn initial_design(self) -> InitialDesign {
         match self {
-            Problem::Demo => InitialDesign::Points(4),
             Problem::Gw10 | Problem::Gw20 => crate::experiment::Plan::INITIAL.into(),
             _ => InitialDesign::COST_AWARE,
         }
