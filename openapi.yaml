@@ -2003,6 +2003,7 @@ components:
       - linear
       - power
       - quadratic
+      - shared
     FidelityKernel:
       type: string
       description: |-
@@ -2014,6 +2015,7 @@ components:
       - linear
       - power
       - quadratic
+      - shared
       - auto
     Goal:
       type: string
@@ -2047,6 +2049,7 @@ components:
       - length_scales
       - fidelity_kernel
       - tau_exponent
+      - shared_variance
       - tau_covariance
       - tau_scale
       - noise_variance
@@ -2078,7 +2081,13 @@ components:
         prior_mean:
           type: number
           format: double
-          description: m, the constant prior mean.
+          description: m, the constant prior mean (the mean of the fit's y; profiled in the `shared` form).
+        shared_variance:
+          type: number
+          format: double
+          description: |-
+            σ_c², the variance of the learning curve every design shares: the kernel adds
+            σ_c² (g(τ) − 1)(g(τ′) − 1) (0 but in the `shared` form).
         signal_variance:
           type: number
           format: double

@@ -24,6 +24,7 @@ fn kernel() -> Kernel {
         tau_cholesky: vec![0.9, -0.4, 0.6],
         noise_variance: 0.01,
         tau_exponent: 1.0,
+        shared_variance: 0.0,
     };
     Kernel::new(&h, 1000.0)
 }

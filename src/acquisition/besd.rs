@@ -11,6 +11,10 @@
 //! budget. For one budget the gradient costs one more solve, by the adjoint
 //! e = K⁻¹ K(X, Θ′) g instead of d solves for ∂k/∂θ.
 //!
+//! The `shared` form adds σ_c² ψ(τ_x) ψ(τ) to k(x, (θ, τ)): the same for every θ, so its
+//! solve is made once per Θ′ ([`SharedCurve`]); as ψ(τ_max) = 0 it leaves K(Θ′ at τ_max, X)
+//! as it is.
+//!
 //! K(Θ′ at τ_max, X) is σ² M52(θ′_i, θ_x) · (Sφ_x)·φ(τ_max): the M52 factor depends on θ_x
 //! alone, so it is stored once per distinct observed θ, not per observation, and its
 //! symmetric part once (`prime_block`). A checkpointed history (each θ at every budget) then
@@ -56,7 +60,22 @@ pub struct Besd<'a> {
     /// Sφ(τ_max).
     w: Features,
     own: bool,
+    /// The shared learning curve's part, if the kernel has one.
+    shared: Option<SharedCurve>,
     pub budgets: Vec<Budget>,
+}
+
+/// The θ-independent part of k(X, (θ, τ)) = … + ψ(τ) c, c_x = σ_c² ψ(τ_x), and what the
+/// acquisition needs of it.
+#[derive(Debug, Clone)]
+struct SharedCurve {
+    c: Vec<f64>,
+    /// K⁻¹ c.
+    u: Vec<f64>,
+    /// K(Θ′ at τ_max, X) K⁻¹ c.
+    prime: Vec<f64>,
+    /// cᵀ K⁻¹ c.
+    quad: f64,
 }
 
 /// Per-θ quantities shared by every budget.
@@ -93,7 +112,7 @@ impl<'a> Besd<'a> {
         let columns: Vec<&[f64]> = distinct.iter().map(|&x| post.theta(x)).collect();
         let kp = PrimeBlock::new(prime, &columns, |a, b| k.signal_variance * m52(k.r2(a, b)));
         let sphi: Vec<Features> = (0..n).map(|x| post.s_phi(x)).collect();
-        Besd {
+        let mut besd = Besd {
             post,
             sign,
             a: prime.iter().map(|t| sign * post.mean(t, tau_max)).collect(),
@@ -105,8 +124,23 @@ impl<'a> Besd<'a> {
             sphi,
             w: k.s_phi(k.phi(tau_max)),
             own,
+            shared: None,
             budgets,
+        };
+        if k.shared_variance != 0.0 {
+            let c: Vec<f64> = (0..n)
+                .map(|x| k.shared_variance * k.psi(post.tau(x)))
+                .collect();
+            let mut u = c.clone();
+            post.solve_in_place(&mut u);
+            besd.shared = Some(SharedCurve {
+                prime: besd.kp_times(&u),
+                quad: dot(&c, &u),
+                c,
+                u,
+            });
         }
+        besd
     }
 
     fn d(&self) -> usize {
@@ -202,6 +236,12 @@ impl<'a> Besd<'a> {
             }
             let kown: Vec<f64> = (0..n).map(|x| ks.iter().map(|kq| kq[x]).sum()).collect();
             let o: Vec<f64> = us.iter().map(|uq| dot(&kown, uq)).collect();
+            // The shared curve's cross terms: A_pᵀ K⁻¹ c, and the own line's.
+            let shared = self.shared.as_ref().map(|sc| {
+                let qc: Features =
+                    std::array::from_fn(|p| if p < r { dot(&ks[p], &sc.u) } else { 0.0 });
+                (sc, qc, dot(&kown, &sc.u))
+            });
             if self.own {
                 a[self.lines()] =
                     self.sign * (self.post.prior_mean() + dot(&kown, self.post.alpha()));
@@ -221,14 +261,25 @@ impl<'a> Besd<'a> {
                             explained += twice * phi[p] * phi[q] * qm[p][q];
                         }
                     }
-                    let var = (s2 * k.tau_part(phi, phi) - explained).max(0.0);
+                    let psi = k.psi(bud.tau);
+                    if let Some((sc, qc, _)) = &shared {
+                        let cross: f64 = (0..r).map(|p| phi[p] * qc[p]).sum();
+                        explained += 2.0 * psi * cross + psi * psi * sc.quad;
+                    }
+                    let var = (k.prior_var(bud.tau) - explained).max(0.0);
                     let s = (var + bud.noise).sqrt();
                     for i in 0..self.lines() {
-                        let c: f64 = (0..r).map(|q| phi[q] * cs[q][i]).sum();
+                        let mut c: f64 = (0..r).map(|q| phi[q] * cs[q][i]).sum();
+                        if let Some((sc, _, _)) = &shared {
+                            c += psi * sc.prime[i];
+                        }
                         b[i] = (s2 * col.mp[i] * ws - c) / s;
                     }
                     if self.own {
-                        let c: f64 = (0..r).map(|q| phi[q] * o[q]).sum();
+                        let mut c: f64 = (0..r).map(|q| phi[q] * o[q]).sum();
+                        if let Some((_, _, oc)) = &shared {
+                            c += psi * oc;
+                        }
                         b[self.lines()] = (s2 * ws - c) / s;
                     }
                     kg.value(&a, &b)
@@ -252,7 +303,14 @@ impl<'a> Besd<'a> {
         // Per observation: (Sφ_x)·φ(τ) and (Sφ_x)·φ(τ_max).
         let pz: Vec<f64> = self.sphi.iter().map(|s| dot(s, &phi)).collect();
         let pm = &self.pm;
-        let kz: Vec<f64> = (0..n).map(|x| s2 * col.m[x] * pz[x]).collect();
+        let mut kz: Vec<f64> = (0..n).map(|x| s2 * col.m[x] * pz[x]).collect();
+        if let Some(sc) = &self.shared {
+            // θ-independent, so the gradient below needs no term of its own.
+            let psi = k.psi(bud.tau);
+            for (kx, c) in kz.iter_mut().zip(&sc.c) {
+                *kx += psi * c;
+            }
+        }
         let kown: Vec<f64> = (0..n).map(|x| s2 * col.m[x] * pm[x]).collect();
         // Both solves share one pass over the factor.
         let mut solved = if self.own {
@@ -268,7 +326,7 @@ impl<'a> Besd<'a> {
         };
         let u = solved.pop().expect("one");
         let c = self.kp_times(&u);
-        let var = (s2 * k.tau_part(phi, phi) - dot(&kz, &u)).max(0.0);
+        let var = (k.prior_var(bud.tau) - dot(&kz, &u)).max(0.0);
         let s = (var + bud.noise).sqrt();
         let lines = self.lines() + usize::from(self.own);
         let mut a = self.a.clone();
@@ -337,15 +395,16 @@ mod tests {
 
     const TAU_MAX: f64 = 9.0;
 
-    /// The linear kernel, the power kernel's β < 0 that bends the budget effect, and the
-    /// quadratic form's rank-3 S.
-    fn kernels() -> [Hyper; 3] {
+    /// The linear kernel, the power kernel's β < 0 that bends the budget effect, the
+    /// quadratic form's rank-3 S, and the shared learning curve.
+    fn kernels() -> [Hyper; 4] {
         let linear = Hyper {
             signal_variance: 0.8,
             length_scales: vec![0.35, 0.5],
             tau_cholesky: vec![0.7, 0.4, 0.3],
             noise_variance: 0.02,
             tau_exponent: 1.0,
+            shared_variance: 0.0,
         };
         let power = Hyper {
             tau_exponent: -0.7,
@@ -355,7 +414,11 @@ mod tests {
             tau_cholesky: vec![0.7, 0.4, 0.3, 0.1, 0.3, 0.2],
             ..linear.clone()
         };
-        [linear, power, quadratic]
+        let shared = Hyper {
+            shared_variance: 0.5,
+            ..power.clone()
+        };
+        [linear, power, quadratic, shared]
     }
 
     struct Problem {

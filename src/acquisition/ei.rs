@@ -82,6 +82,7 @@ pub(crate) mod tests {
             tau_cholesky: vec![1.0, 0.0, 1.0],
             noise_variance: 0.01,
             tau_exponent: 1.0,
+            shared_variance: 0.0,
         };
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
         let mut p = Posterior::prior(Kernel::new(&h, 10.0), 0.0, 1e-10);

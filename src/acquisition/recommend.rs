@@ -69,6 +69,7 @@ mod tests {
             tau_cholesky: vec![1.0, 0.0, 1.0],
             noise_variance: 0.01,
             tau_exponent: 1.0,
+            shared_variance: 0.0,
         };
         let mut p = Posterior::prior(Kernel::new(&h, 10.0), 0.0, 1e-10);
         p.append(&[0.62, 0.27], 10.0, 3.0, 0.01);

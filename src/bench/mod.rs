@@ -56,10 +56,11 @@ impl Arm {
     }
 }
 
-pub const FIDELITY_KERNELS: [FidelityKernel; 4] = [
+pub const FIDELITY_KERNELS: [FidelityKernel; 5] = [
     FidelityKernel::Linear,
     FidelityKernel::Power,
     FidelityKernel::Quadratic,
+    FidelityKernel::Shared,
     FidelityKernel::Auto,
 ];
 
@@ -68,6 +69,7 @@ pub fn kernel_name(k: FidelityKernel) -> &'static str {
         FidelityKernel::Linear => "linear",
         FidelityKernel::Power => "power",
         FidelityKernel::Quadratic => "quadratic",
+        FidelityKernel::Shared => "shared",
         FidelityKernel::Auto => "auto",
     }
 }

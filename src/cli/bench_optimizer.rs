@@ -17,9 +17,9 @@ pub(crate) struct Args {
     /// Comma-separated strategies among besd, ei, lcb, hyperband, random.
     #[arg(long, default_value = "besd,ei,lcb,hyperband,random")]
     strategies: String,
-    /// Comma-separated fidelity kernels among linear, power, quadratic, auto: every strategy
-    /// runs with each (arms strategy/kernel) [default: a new study's, arms named by the
-    /// strategy alone].
+    /// Comma-separated fidelity kernels among linear, power, quadratic, shared, auto: every
+    /// strategy runs with each (arms strategy/kernel) [default: a new study's, arms named by
+    /// the strategy alone].
     #[arg(long)]
     fidelity_kernels: Option<String>,
     /// Runs (seeds 0..N) per problem and arm.

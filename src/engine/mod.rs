@@ -327,6 +327,7 @@ impl Engine {
             length_scales: m.hyper.length_scales.clone(),
             fidelity_kernel: m.form,
             tau_exponent: m.hyper.tau_exponent,
+            shared_variance: m.hyper.shared_variance,
             tau_covariance: normalised_s(&m.hyper.tau_cholesky)[..m.form.rank()]
                 .iter()
                 .map(|row| row[..m.form.rank()].to_vec())

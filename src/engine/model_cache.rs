@@ -18,7 +18,7 @@ use crate::seed::{engine_stream, Purpose};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Fit {
     pub n: usize,
-    /// m: the mean of the y the fit saw.
+    /// m: the mean of the y the fit saw (profiled in the `shared` form, docs/model.md).
     pub prior_mean: f64,
     pub signal_variance: f64,
     pub length_scales: Vec<f64>,
@@ -32,6 +32,9 @@ pub struct Fit {
     /// β of g(τ) = (τ/τ_max)^β (1 in the linear form).
     #[serde(default = "linear_exponent")]
     pub tau_exponent: f64,
+    /// σ_c², the shared learning curve's variance (0 but in the `shared` form).
+    #[serde(default)]
+    pub shared_variance: f64,
 }
 
 fn linear_exponent() -> f64 {
@@ -43,7 +46,12 @@ impl Fit {
     /// imported fit with any other count would be unusable).
     pub fn check(&self) -> Result<(), String> {
         let want = self.fidelity_kernel.cholesky_len();
-        if self.tau_cholesky.len() == want {
+        if !(self.shared_variance >= 0.0 && self.shared_variance.is_finite()) {
+            Err(format!(
+                "shared_variance must be finite and non-negative, not {}",
+                self.shared_variance
+            ))
+        } else if self.tau_cholesky.len() == want {
             Ok(())
         } else {
             Err(format!(
@@ -62,6 +70,7 @@ impl Fit {
             tau_cholesky: self.tau_cholesky.clone(),
             noise_variance: self.noise_variance,
             tau_exponent: self.tau_exponent,
+            shared_variance: self.shared_variance,
         }
     }
 }
@@ -69,7 +78,7 @@ impl Fit {
 /// The fitted model, in the terms of docs/model.md: enough to recompute the posterior.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 pub struct ModelSnapshot {
-    /// m, the constant prior mean.
+    /// m, the constant prior mean (the mean of the fit's y; profiled in the `shared` form).
     pub prior_mean: f64,
     /// σ², the prior variance of f at τ_max.
     pub signal_variance: f64,
@@ -80,6 +89,9 @@ pub struct ModelSnapshot {
     pub fidelity_kernel: FidelityForm,
     /// β, the exponent of the budget feature.
     pub tau_exponent: f64,
+    /// σ_c², the variance of the learning curve every design shares: the kernel adds
+    /// σ_c² (g(τ) − 1)(g(τ′) − 1) (0 but in the `shared` form).
+    pub shared_variance: f64,
     /// S (2×2, or 3×3 for `quadratic`), normalised so that φ(τ_max)ᵀ S φ(τ_max) = 1.
     pub tau_covariance: Vec<Vec<f64>>,
     /// τ_max.
@@ -227,6 +239,7 @@ impl Engine {
             let mut h = f.hyper();
             h.signal_variance /= scale * scale;
             h.noise_variance /= scale * scale;
+            h.shared_variance /= scale * scale;
             (h, f.fidelity_kernel)
         });
         let starts = Starts {
@@ -245,13 +258,19 @@ impl Engine {
         let h = fitted.hyper;
         let fit = Fit {
             n: t,
-            prior_mean: mean,
+            // A profiled mean is the fit's own constant (in the subsample's standard units).
+            prior_mean: if fitted.form.profiles_mean() {
+                mean + scale * (data.mean_y() + fitted.mean_shift)
+            } else {
+                mean
+            },
             signal_variance: h.signal_variance * scale * scale,
             length_scales: h.length_scales,
             tau_cholesky: h.tau_cholesky,
             noise_variance: h.noise_variance * scale * scale,
             fidelity_kernel: fitted.form,
             tau_exponent: h.tau_exponent,
+            shared_variance: h.shared_variance * scale * scale,
         };
         self.fits.insert(t, fit.clone());
         self.new_fits.push(fit.clone());

@@ -299,18 +299,18 @@ fn model_snapshot_recomputes_the_predictions() {
         (FidelityKernel::Power, 23),
         (FidelityKernel::Quadratic, 12),
         (FidelityKernel::Quadratic, 23),
+        (FidelityKernel::Shared, 12),
+        (FidelityKernel::Shared, 23),
     ] {
         let spec = spec(Strategy::Besd, false).with_fidelity_kernel(kernel);
         let mut e = Engine::new(spec).with_settings(small());
         feed(&mut e, n, 3);
         let m = e.model().unwrap();
         assert_eq!(m.n, n);
-        if kernel == FidelityKernel::Power {
-            assert_eq!(m.fidelity_kernel, FidelityForm::Power);
-            assert_ne!(m.tau_exponent, 1.0);
-        } else {
-            assert_eq!(m.tau_exponent, 1.0);
-        }
+        let form = FidelityForm::candidates(kernel)[0];
+        assert_eq!(m.fidelity_kernel, form);
+        assert_eq!(m.tau_exponent != 1.0, form.has_exponent(), "{m:?}");
+        assert_eq!(m.shared_variance > 0.0, form.has_shared_curve(), "{m:?}");
         // φ(τ) = (1, g) or, quadratic, (1, g, g²): as many entries as S has rows.
         let s = &m.tau_covariance;
         let rank = if kernel == FidelityKernel::Quadratic {
@@ -323,10 +323,8 @@ fn model_snapshot_recomputes_the_predictions() {
             s.len() == rank && s.iter().all(|row| row.len() == rank),
             "{s:?}"
         );
-        let phi = |tau: u64| {
-            let g = (tau as f64 / m.tau_scale).powf(m.tau_exponent);
-            [1.0, g, g * g][..rank].to_vec()
-        };
+        let g = |tau: u64| (tau as f64 / m.tau_scale).powf(m.tau_exponent);
+        let phi = |tau: u64| [1.0, g(tau), g(tau) * g(tau)][..rank].to_vec();
         let q = |a: Vec<f64>, b: Vec<f64>| -> f64 {
             (0..rank)
                 .map(|i| (0..rank).map(|j| a[i] * s[i][j] * b[j]).sum::<f64>())
@@ -342,6 +340,7 @@ fn model_snapshot_recomputes_the_predictions() {
             let r = r2.sqrt();
             let m52 = (1.0 + 5f64.sqrt() * r + 5.0 * r2 / 3.0) * (-(5f64.sqrt()) * r).exp();
             m.signal_variance * m52 * q(phi(tx), phi(ty))
+                + m.shared_variance * (g(tx) - 1.0) * (g(ty) - 1.0)
         };
         let obs = &e.obs.clone();
         let gram = nalgebra::DMatrix::from_fn(n, n, |i, j| {

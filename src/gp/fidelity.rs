@@ -7,7 +7,11 @@
 //! - `quadratic`: φ(τ) = (1, g, g²) with g = τ/τ_max and a full 3 × 3 S. The budget effect may
 //!   then differ in shape from one θ to the next (in the rank-2 forms every θ's effect is the
 //!   same curve, scaled); with three budgets it is every covariance between them, the full
-//!   coregionalisation.
+//!   coregionalisation;
+//! - `shared`: the power form plus a learning curve shared by every design,
+//!   w·(g(τ) − 1) with w ~ N(0, σ_c²): a budget effect common to all θ (README's 30/τ) is
+//!   then one coefficient, not a function of θ the design's length scales must carry. It
+//!   vanishes at τ_max, so f(θ, τ_max) keeps its prior and the acquisition its factorisation.
 //!
 //! g(τ_max) = 1 for every β, so S's normalisation at τ_max and the meaning of σ² do not depend
 //! on the form. β's prior and box live here, beside the feature they shape.
@@ -29,7 +33,9 @@ pub enum FidelityKernel {
     Power,
     /// φ(τ) = (1, τ/τ_max, (τ/τ_max)²) with a full 3 × 3 S.
     Quadratic,
-    /// Per refit, the best of `linear`, `power` and `quadratic` by the penalised MAP objective.
+    /// `power` plus a learning curve σ_c² (g(τ) − 1)(g(τ′) − 1) shared by every design.
+    Shared,
+    /// Per refit, the best of the other forms by the penalised MAP objective.
     Auto,
 }
 
@@ -47,6 +53,7 @@ pub enum FidelityForm {
     Linear,
     Power,
     Quadratic,
+    Shared,
 }
 
 impl FidelityForm {
@@ -56,10 +63,12 @@ impl FidelityForm {
             FidelityKernel::Linear => &[FidelityForm::Linear],
             FidelityKernel::Power => &[FidelityForm::Power],
             FidelityKernel::Quadratic => &[FidelityForm::Quadratic],
+            FidelityKernel::Shared => &[FidelityForm::Shared],
             FidelityKernel::Auto => &[
                 FidelityForm::Linear,
                 FidelityForm::Power,
                 FidelityForm::Quadratic,
+                FidelityForm::Shared,
             ],
         }
     }
@@ -67,9 +76,29 @@ impl FidelityForm {
     /// The dimension of φ(τ).
     pub fn rank(self) -> usize {
         match self {
-            FidelityForm::Linear | FidelityForm::Power => 2,
+            FidelityForm::Linear | FidelityForm::Power | FidelityForm::Shared => 2,
             FidelityForm::Quadratic => 3,
         }
+    }
+
+    /// Whether β is learned (else it is 1).
+    pub fn has_exponent(self) -> bool {
+        matches!(self, FidelityForm::Power | FidelityForm::Shared)
+    }
+
+    /// Whether the fit profiles the constant prior mean (its generalised least-squares value
+    /// under the hyperparameters) instead of taking the mean of y. The shared curve needs it:
+    /// with m the mean of y, which an optimiser's samples pull towards the good designs, the
+    /// curve's one coefficient soaks up the gap between m and the typical short run, and far
+    /// from the long runs μ(θ, τ_max) falls back to an m that beats every design measured
+    /// (Hartmann-6, BENCHMARKS.md). The other forms measured better without it.
+    pub fn profiles_mean(self) -> bool {
+        self == FidelityForm::Shared
+    }
+
+    /// Whether the shared learning curve's σ_c² is learned (else it is 0).
+    pub fn has_shared_curve(self) -> bool {
+        self == FidelityForm::Shared
     }
 
     /// The entries of S's Cholesky factor L.
@@ -77,9 +106,11 @@ impl FidelityForm {
         self.rank() * (self.rank() + 1) / 2
     }
 
-    /// Hyperparameters beyond the linear kernel's: β, or L's third row.
+    /// Hyperparameters beyond the linear kernel's: β, σ_c², or L's third row.
     pub fn extra_params(self) -> usize {
-        self.cholesky_len() - 3 + usize::from(self == FidelityForm::Power)
+        self.cholesky_len() - 3
+            + usize::from(self.has_exponent())
+            + usize::from(self.has_shared_curve())
     }
 }
 

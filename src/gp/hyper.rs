@@ -9,12 +9,14 @@
 //! - L's diagonal ~ N(1, 1), its off-diagonal ~ N(0, 1): weak, centred on S ∝ I, i.e. a
 //!   correlation of about 0.7 (rank 2) or 0.58 (the quadratic form) between τ → 0 and τ_max;
 //! - λ ~ N(λ̂, 2λ̂), weak; λ̂ = the mean posted y_var, posted zeros included (floored at
-//!   var(y)/100), else var(y)/10.
+//!   var(y)/100), else var(y)/10;
+//! - σ_c² (the `shared` form's learning curve) ~ N(c, c), weak: a shared curve is as likely as
+//!   the design's own part, and nearly none costs half a nat.
 //!
 //! The MAP is of the hyperparameters themselves: the log-space coordinates only help the
 //! optimiser, so no Jacobian term enters. The box for the optimiser: σ² within 10^±3 of c, ρ_j
 //! within 10^±2 of w_j, L's diagonal in [10⁻³, 10²], its off-diagonal within ±100, λ in
-//! [10⁻⁸, 10] · var(y).
+//! [10⁻⁸, 10] · var(y), σ_c² within 10^±4 of c.
 //! The power form's β has its prior and box in `gp/fidelity.rs`.
 
 use nalgebra::{DMatrix, DVector};
@@ -105,11 +107,14 @@ pub struct Priors {
     /// L's triangle at rank 3, row by row (the rank-2 forms use the first three).
     pub tau_cholesky: [Normal; 6],
     pub noise_variance: Normal,
+    pub shared_variance: Normal,
     /// Box for (σ², ρ) in u, wide around the prior centres.
     lower: Vec<f64>,
     upper: Vec<f64>,
     /// λ's box in u.
     noise_box: (f64, f64),
+    /// σ_c²'s box in u.
+    shared_box: (f64, f64),
 }
 
 impl Priors {
@@ -142,9 +147,11 @@ impl Priors {
                 mean: lambda_hat,
                 sd: 2.0 * lambda_hat,
             },
+            shared_variance: Normal { mean: c, sd: c },
             lower,
             upper,
             noise_box: ((var * 1e-8).ln(), (var * 10.0).ln()),
+            shared_box: ((c * 1e-4).ln(), (c * 1e4).ln()),
         }
     }
 
@@ -160,11 +167,16 @@ impl Priors {
                 .collect(),
             noise_variance: self.noise_variance.mean,
             tau_exponent: fidelity::LINEAR_EXPONENT,
+            shared_variance: if form.has_shared_curve() {
+                self.shared_variance.mean
+            } else {
+                0.0
+            },
         }
     }
 
     /// The optimiser's box for u in `form`: L's diagonal in [10⁻³, 10²] (log), its
-    /// off-diagonal within ±100, β's from `gp/fidelity.rs`, λ's last.
+    /// off-diagonal within ±100, β's from `gp/fidelity.rs`, σ_c²'s, λ's last.
     fn bounds(&self, form: FidelityForm) -> (Vec<f64>, Vec<f64>) {
         let (mut lower, mut upper) = (self.lower.clone(), self.upper.clone());
         for (a, b) in triangle(form.rank()) {
@@ -176,9 +188,13 @@ impl Priors {
             lower.push(l);
             upper.push(h);
         }
-        if form == FidelityForm::Power {
+        if form.has_exponent() {
             lower.push(fidelity::EXPONENT_BOX.0);
             upper.push(fidelity::EXPONENT_BOX.1);
+        }
+        if form.has_shared_curve() {
+            lower.push(self.shared_box.0);
+            upper.push(self.shared_box.1);
         }
         lower.push(self.noise_box.0);
         upper.push(self.noise_box.1);
@@ -194,7 +210,7 @@ impl Priors {
             .all(|(u, (l, h))| *u > l + EDGE && *u < h - EDGE)
     }
 
-    /// −log prior at u, and its gradient in u (β's term in the power form, λ's last).
+    /// −log prior at u, and its gradient in u (β's and σ_c²'s terms where learned, λ's last).
     fn nlp(&self, h: &Hyper, form: FidelityForm, grad: &mut [f64]) -> f64 {
         let d = h.length_scales.len();
         let last = grad.len() - 1;
@@ -229,17 +245,36 @@ impl Priors {
             h.noise_variance,
             h.noise_variance,
         );
-        if form == FidelityForm::Power {
+        let at = Params::exponent_index(d, form);
+        if form.has_shared_curve() {
+            add(
+                at + 1,
+                &self.shared_variance,
+                h.shared_variance,
+                h.shared_variance,
+            );
+        }
+        if form.has_exponent() {
             let (v, g) = fidelity::exponent_nlp(h.tau_exponent);
             total += v;
-            grad[d + 1 + form.cholesky_len()] += g;
+            grad[at] += g;
         }
         total
     }
 }
 
+/// The negative log posterior at one u, its gradient in u, and the profiled mean's shift.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Objective {
+    pub value: f64,
+    pub grad: Vec<f64>,
+    /// m̂ − `prior_mean` in a form that [profiles the mean](FidelityForm::profiles_mean), else 0.
+    pub mean_shift: f64,
+}
+
 /// The negative log posterior −log p(y | h) − log p(h) (constants dropped) and its gradient
-/// in u. `jitter` floors the total noise λ + v_i, as in the posterior.
+/// in u. `jitter` floors the total noise λ + v_i, as in the posterior. In a form that profiles
+/// the mean, the constant mean is `prior_mean` plus its generalised least-squares shift under h.
 pub fn neg_log_posterior(
     u: &[f64],
     form: FidelityForm,
@@ -248,7 +283,7 @@ pub fn neg_log_posterior(
     prior_mean: f64,
     tau_max: f64,
     jitter: f64,
-) -> (f64, Vec<f64>) {
+) -> Objective {
     let n = data.len();
     let d = data.thetas.first().map_or(0, |t| t.len());
     let h = Params::from_u(u, form);
@@ -282,10 +317,24 @@ pub fn neg_log_posterior(
         k[(i, i)] += (h.noise_variance + data.v[i]).max(jitter);
     }
     let Some(chol) = k.cholesky() else {
-        return (f64::NAN, vec![f64::NAN; np]);
+        return Objective {
+            value: f64::NAN,
+            grad: vec![f64::NAN; np],
+            mean_shift: 0.0,
+        };
     };
-    let r = DVector::from_iterator(n, data.y.iter().map(|y| y - prior_mean));
-    let alpha = chol.solve(&r);
+    let mut r = DVector::from_iterator(n, data.y.iter().map(|y| y - prior_mean));
+    let mut alpha = chol.solve(&r);
+    let mut shift = 0.0;
+    if form.profiles_mean() {
+        // m̂ minimises ½ (y − m)ᵀ K⁻¹ (y − m), so (envelope theorem) the gradient below, taken
+        // with m fixed at m̂, is the profiled objective's.
+        let ones = DVector::from_element(n, 1.0);
+        let a1 = chol.solve(&ones);
+        shift = alpha.sum() / a1.sum();
+        r.add_scalar_mut(-shift);
+        alpha -= a1 * shift;
+    }
     let log_det: f64 = chol
         .l_dirty()
         .diagonal()
@@ -311,7 +360,11 @@ pub fn neg_log_posterior(
         }
     }
     let prior = priors.nlp(&h, form, &mut grad);
-    (nlml + prior, grad)
+    Objective {
+        value: nlml + prior,
+        grad,
+        mean_shift: shift,
+    }
 }
 
 /// A MAP fit: the hyperparameters, their form and the objective at them.
@@ -321,6 +374,9 @@ pub struct Fitted {
     pub form: FidelityForm,
     /// The negative log posterior at `hyper` (+∞ if no start converged).
     pub objective: f64,
+    /// How far the profiled constant mean lies from the mean of the data's y (0 in the forms
+    /// that take the mean of y).
+    pub mean_shift: f64,
 }
 
 /// Where a fit's optimiser starts, besides the prior centre.
@@ -406,7 +462,7 @@ fn fit_form(
 ) -> Fitted {
     let (lower, upper) = priors.bounds(form);
     let mut centre = priors.centre(form);
-    if form == FidelityForm::Power {
+    if form.has_exponent() {
         centre.tau_exponent = fidelity::EXPONENT_START;
     }
     let centre = Params::to_u(&centre, form);
@@ -435,7 +491,10 @@ fn fit_form(
         .par_iter()
         .map(|s| {
             minimize(
-                |u| neg_log_posterior(u, form, data, priors, m, tau_max, jitter),
+                |u| {
+                    let o = neg_log_posterior(u, form, data, priors, m, tau_max, jitter);
+                    (o.value, o.grad)
+                },
                 std::slice::from_ref(s),
                 &lower,
                 &upper,
@@ -459,18 +518,25 @@ fn fit_form(
             hyper: Params::from_u(&b.x, form),
             form,
             objective: b.value,
+            mean_shift: if form.profiles_mean() {
+                neg_log_posterior(&b.x, form, data, priors, m, tau_max, jitter).mean_shift
+            } else {
+                0.0
+            },
         },
         None => Fitted {
             hyper: priors.centre(form),
             form,
             objective: f64::INFINITY,
+            mean_shift: 0.0,
         },
     }
 }
 
 /// Hyperparameters of one form as a start for another: L cut to the form's rank or padded with
 /// zeros (a diagonal at the box's floor once clamped), so that a rank-2 fit recast as quadratic
-/// is the same model; β kept by the power form alone (the others fix it at 1).
+/// is the same model; β kept between the forms that learn it (the others fix it at 1); σ_c²
+/// kept by `shared`, which starts a recast fit at the floor of its box (the same model too).
 fn recast(h: &Hyper, from: FidelityForm, form: FidelityForm) -> Hyper {
     let tau_cholesky = triangle(form.rank())
         .zip(
@@ -487,10 +553,15 @@ fn recast(h: &Hyper, from: FidelityForm, form: FidelityForm) -> Hyper {
         .collect();
     Hyper {
         tau_cholesky,
-        tau_exponent: if form == FidelityForm::Power && from == FidelityForm::Power {
+        tau_exponent: if form.has_exponent() && from.has_exponent() {
             h.tau_exponent
         } else {
             fidelity::LINEAR_EXPONENT
+        },
+        shared_variance: match (from.has_shared_curve(), form.has_shared_curve()) {
+            (true, true) => h.shared_variance,
+            (false, true) => f64::MIN_POSITIVE,
+            _ => 0.0,
         },
         ..h.clone()
     }
@@ -526,13 +597,19 @@ mod tests {
         let linear = vec![-1.0, -0.8, -0.3, 0.2, -0.5, -0.1, -3.0];
         let power = vec![-1.0, -0.8, -0.3, 0.2, -0.5, -0.1, -0.7, -3.0];
         let quadratic = vec![-1.0, -0.8, -0.3, 0.2, -0.5, -0.1, 0.4, -0.6, -0.2, -3.0];
+        // The shared form's gradient is that of the objective with the mean profiled.
+        let shared = vec![-1.0, -0.8, -0.3, 0.2, -0.5, -0.1, -0.7, -1.2, -3.0];
         for (u, form) in [
             (linear, FidelityForm::Linear),
             (power, FidelityForm::Power),
             (quadratic, FidelityForm::Quadratic),
+            (shared, FidelityForm::Shared),
         ] {
             assert_eq!(u.len(), n_params(2, form));
-            let nlp = |u: &[f64]| neg_log_posterior(u, form, &data, &priors, 0.4, 10.0, 1e-9);
+            let nlp = |u: &[f64]| {
+                let o = neg_log_posterior(u, form, &data, &priors, 0.4, 10.0, 1e-9);
+                (o.value, o.grad)
+            };
             let (_, g) = nlp(&u);
             for i in 0..u.len() {
                 let e = 1e-5;
@@ -550,6 +627,59 @@ mod tests {
         }
     }
 
+    /// The shared form's constant mean is the generalised least-squares one, 1ᵀK⁻¹y / 1ᵀK⁻¹1,
+    /// here from a dense LU solve of K written out from the kernel; and its objective is the
+    /// least over m of the objective with m fixed.
+    #[test]
+    fn the_shared_form_profiles_the_mean_by_least_squares() {
+        let mut data = random_data(25, 2, 5);
+        for (y, t) in data.y.iter_mut().zip(&data.taus) {
+            *y += 3.0 / t;
+        }
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(2);
+        let f = fit(
+            &data,
+            &[1.0, 1.0],
+            10.0,
+            1e-9,
+            Starts::random(1),
+            FidelityKernel::Shared,
+            &mut rng,
+        );
+        let k = Kernel::new(&f.hyper, 10.0);
+        let n = data.len();
+        let gram = DMatrix::from_fn(n, n, |i, j| {
+            k.k(&data.thetas[i], data.taus[i], &data.thetas[j], data.taus[j])
+                + if i == j {
+                    f.hyper.noise_variance + data.v[i]
+                } else {
+                    0.0
+                }
+        });
+        let lu = gram.clone().lu();
+        let ki1 = lu.solve(&DVector::from_element(n, 1.0)).unwrap();
+        let kiy = lu.solve(&DVector::from_vec(data.y.clone())).unwrap();
+        let gls = kiy.sum() / ki1.sum();
+        let m = data.mean_y();
+        assert!(
+            (m + f.mean_shift - gls).abs() < 1e-9,
+            "{} vs {gls}",
+            m + f.mean_shift
+        );
+        assert!(
+            f.mean_shift.abs() > 1e-3,
+            "the test's data move the mean: {f:?}"
+        );
+        // With m fixed, the power form's objective is that of the same K: least at m̂.
+        let quad = |m: f64| {
+            let r = DVector::from_iterator(n, data.y.iter().map(|y| y - m));
+            0.5 * r.dot(&lu.solve(&r).unwrap())
+        };
+        for dm in [-0.1, -0.01, 0.01, 0.1] {
+            assert!(quad(gls + dm) > quad(gls));
+        }
+    }
+
     /// Draws f from a GP with known hyperparameters at random points and checks that the MAP
     /// fit recovers the length scales within 40 % (a stated tolerance for n = 150, d = 2).
     #[test]
@@ -560,6 +690,7 @@ mod tests {
             tau_cholesky: vec![0.3, 0.7, 0.2],
             noise_variance: 0.01,
             tau_exponent: 1.0,
+            shared_variance: 0.0,
         };
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(11);
         let n = 150;
@@ -607,8 +738,9 @@ mod tests {
         assert!((h.noise_variance / 0.01).ln().abs() < 1.0, "{h:?}");
     }
 
-    /// `auto` keeps the linear form where the budget effect is linear in τ and the power form
-    /// where it is a learning curve c/τ, and then finds β < 0.
+    /// `auto` keeps the form the budget effect has: the linear form (or power with β ≈ 1) where
+    /// it is linear in τ and the power form where it is a learning curve c/τ (then β < 0), each with a size that
+    /// depends on θ and averages 0; the shared form where either is the same for every θ.
     #[test]
     fn auto_picks_the_form_the_budget_effect_has() {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
@@ -616,21 +748,22 @@ mod tests {
         let thetas: Vec<Vec<f64>> = (0..n).map(|_| vec![rng.random(), rng.random()]).collect();
         let taus: Vec<f64> = (0..n).map(|i| [10.0, 30.0, 100.0][i % 3]).collect();
         let noise: Vec<f64> = (0..n).map(|_| 0.01 * (rng.random::<f64>() - 0.5)).collect();
-        let data = |effect: &dyn Fn(f64) -> f64| FitData {
-            y: (0..n)
-                .map(|i| {
-                    (3.0 * thetas[i][0]).sin() + 0.5 * thetas[i][1] + effect(taus[i]) + noise[i]
-                })
-                .collect(),
-            thetas: thetas.clone(),
-            taus: taus.clone(),
-            v: vec![0.0; n],
-            posted: vec![],
-        };
-        let auto = |d: &FitData| {
+        let auto = |effect: &dyn Fn(&[f64], f64) -> f64| {
+            let data = FitData {
+                y: (0..n)
+                    .map(|i| {
+                        let t = &thetas[i];
+                        (3.0 * t[0]).sin() + 0.5 * t[1] + effect(t, taus[i]) + noise[i]
+                    })
+                    .collect(),
+                thetas: thetas.clone(),
+                taus: taus.clone(),
+                v: vec![0.0; n],
+                posted: vec![],
+            };
             let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
             fit(
-                d,
+                &data,
                 &[1.0, 1.0],
                 100.0,
                 1e-9,
@@ -639,11 +772,32 @@ mod tests {
                 &mut rng,
             )
         };
-        let curve = auto(&data(&|tau| 10.0 / tau));
-        assert_eq!(curve.form, FidelityForm::Power, "{curve:?}");
-        assert!(curve.hyper.tau_exponent < 0.0, "{curve:?}");
-        let line = auto(&data(&|tau| tau / 100.0));
-        assert_eq!(line.form, FidelityForm::Linear, "{line:?}");
+        // Of either sign across Θ, so no part of it is shared.
+        let size = |t: &[f64]| 4.0 * (t[0] - 0.5);
+        type Effect<'a> = &'a dyn Fn(&[f64], f64) -> f64;
+        let cases: [(Effect, FidelityForm); 4] = [
+            (&|t, tau| size(t) * 10.0 / tau, FidelityForm::Power),
+            (&|t, tau| size(t) * tau / 100.0, FidelityForm::Linear),
+            (&|_, tau| 10.0 / tau, FidelityForm::Shared),
+            (&|_, tau| tau / 100.0, FidelityForm::Shared),
+        ];
+        for (i, (effect, form)) in cases.into_iter().enumerate() {
+            let f = auto(effect);
+            // A power fit with β ≈ 1 is the linear form, up to the penalty's coin toss.
+            let same =
+                f.form == form || (form, f.form) == (FidelityForm::Linear, FidelityForm::Power);
+            assert!(same, "case {i}: {f:?}");
+            let beta = f.hyper.tau_exponent;
+            let curve = i % 2 == 0;
+            assert!(
+                if curve {
+                    beta < 0.0
+                } else {
+                    (beta - 1.0).abs() < 0.1
+                },
+                "case {i}: {f:?}"
+            );
+        }
     }
 
     /// Where the budget effect's shape differs from one θ to the next (here
@@ -713,6 +867,7 @@ mod tests {
             tau_cholesky: vec![0.3, 0.7, 0.2],
             noise_variance: 0.01,
             tau_exponent: 1.0,
+            shared_variance: 0.0,
         };
         let linear = Kernel::new(&h, 10.0);
         for form in [FidelityForm::Power, FidelityForm::Quadratic] {
@@ -789,6 +944,7 @@ mod tests {
             tau_cholesky: vec![1.0, 0.0, 1.0],
             noise_variance: 1e-4,
             tau_exponent: 1.0,
+            shared_variance: 0.0,
         };
         let priors = Priors::new(&data, &[1.0, 1.0]);
         let at_wave = neg_log_posterior(
@@ -800,7 +956,7 @@ mod tests {
             10.0,
             1e-9,
         )
-        .0;
+        .value;
         assert!(at_wave < cold.objective - 10.0, "{at_wave} {cold:?}");
         let warm = run(Starts {
             random: 0,

@@ -1,7 +1,8 @@
 //! k((θ,τ),(θ′,τ′)) = σ² · M52(r) · φ(τ)ᵀ S φ(τ′), r² = Σ_j ((θ_j − θ′_j)/ρ_j)²,
 //! φ(τ) = (1, g(τ)) or, in the quadratic form, (1, g(τ), g(τ)²), g(τ) = (τ/τ_max)^β (β = 1:
 //! the paper's linear kernel; see [`super::fidelity`]), S = L Lᵀ normalised so that
-//! φ(τ_max)ᵀ S φ(τ_max) = 1.
+//! φ(τ_max)ᵀ S φ(τ_max) = 1; in the `shared` form plus σ_c² ψ(τ) ψ(τ′), ψ = g − 1, the
+//! learning curve every design shares (0 at τ_max).
 //!
 //! φ and S are stored at the largest rank, [`RANK`]; the rank-2 forms leave the third
 //! coordinate 0, so their numbers are exactly those of a 2 × 2 S.
@@ -35,6 +36,9 @@ pub struct Hyper {
     /// β of the budget feature g(τ) = (τ/τ_max)^β (1: the linear kernel).
     #[serde(default = "linear_exponent")]
     pub tau_exponent: f64,
+    /// σ_c², the variance of the shared learning curve's coefficient (0 but in `shared`).
+    #[serde(default)]
+    pub shared_variance: f64,
 }
 
 fn linear_exponent() -> f64 {
@@ -87,6 +91,8 @@ pub struct Kernel {
     pub tau_max: f64,
     /// β of g(τ).
     pub tau_exponent: f64,
+    /// σ_c² of the shared learning curve.
+    pub shared_variance: f64,
 }
 
 impl Kernel {
@@ -98,6 +104,7 @@ impl Kernel {
             rank: rank_of(h.tau_cholesky.len()),
             tau_max,
             tau_exponent: h.tau_exponent,
+            shared_variance: h.shared_variance,
         }
     }
 
@@ -113,6 +120,20 @@ impl Kernel {
     /// φ(τ).
     pub fn phi(&self, tau: f64) -> Features {
         features(self.feature(tau), self.rank)
+    }
+
+    /// ψ(τ) = g(τ) − 1, the shared learning curve's shape (0 at τ_max).
+    pub fn psi(&self, tau: f64) -> f64 {
+        self.feature(tau) - 1.0
+    }
+
+    /// σ_c² ψ(τ) ψ(τ′): the shared curve's covariance, independent of θ.
+    pub fn shared(&self, ta: f64, tb: f64) -> f64 {
+        if self.shared_variance == 0.0 {
+            0.0
+        } else {
+            self.shared_variance * self.psi(ta) * self.psi(tb)
+        }
     }
 
     pub fn r2(&self, a: &[f64], b: &[f64]) -> f64 {
@@ -140,15 +161,17 @@ impl Kernel {
 
     pub fn k(&self, a: &[f64], ta: f64, b: &[f64], tb: f64) -> f64 {
         self.signal_variance * m52(self.r2(a, b)) * self.tau_part(self.phi(ta), self.phi(tb))
+            + self.shared(ta, tb)
     }
 
     /// Prior variance of f at budget τ.
     pub fn prior_var(&self, tau: f64) -> f64 {
         let p = self.phi(tau);
-        self.signal_variance * self.tau_part(p, p)
+        self.signal_variance * self.tau_part(p, p) + self.shared(tau, tau)
     }
 
-    /// ∂k/∂a_j for j in 0..d (a's budget fixed): σ² · dM52/dr² · 2(a_j − b_j)/ρ_j² · φᵀSφ′.
+    /// ∂k/∂a_j for j in 0..d (a's budget fixed): σ² · dM52/dr² · 2(a_j − b_j)/ρ_j² · φᵀSφ′
+    /// (the shared curve does not depend on θ).
     pub fn grad_a(&self, a: &[f64], ta: f64, b: &[f64], tb: f64, out: &mut [f64]) {
         let c = self.signal_variance
             * dm52_dr2(self.r2(a, b))
@@ -192,9 +215,10 @@ pub fn n_params(d: usize, form: FidelityForm) -> usize {
     d + 5 + form.extra_params()
 }
 
-/// The optimisation coordinates u = (log σ², log ρ_1..d, L's triangle, [β], log λ): the
-/// positive ones in log space (L's diagonal too), L's off-diagonal and β unconstrained; β only
-/// in the power form (the others pin it at 1). λ is always last.
+/// The optimisation coordinates u = (log σ², log ρ_1..d, L's triangle, [β], [log σ_c²],
+/// log λ): the positive ones in log space (L's diagonal too), L's off-diagonal and β
+/// unconstrained; β only in the forms that learn it (the others pin it at 1), σ_c² only in
+/// `shared` (the others pin it at 0). λ is always last.
 #[derive(Debug, Clone, Copy)]
 pub struct Params;
 
@@ -205,16 +229,28 @@ impl Params {
         for ((a, b), l) in triangle(form.rank()).zip(&h.tau_cholesky) {
             u.push(if a == b { l.ln() } else { *l });
         }
-        if form == FidelityForm::Power {
+        if form.has_exponent() {
             u.push(h.tau_exponent);
+        }
+        if form.has_shared_curve() {
+            u.push(h.shared_variance.ln());
         }
         u.push(h.noise_variance.ln());
         u
     }
 
+    /// Where β sits in u (when the form learns it); σ_c² follows it.
+    pub fn exponent_index(d: usize, form: FidelityForm) -> usize {
+        d + 1 + form.cholesky_len()
+    }
+
     pub fn from_u(u: &[f64], form: FidelityForm) -> Hyper {
         let nl = form.cholesky_len();
-        let d = u.len() - 2 - nl - usize::from(form == FidelityForm::Power);
+        let d = u.len()
+            - 2
+            - nl
+            - usize::from(form.has_exponent())
+            - usize::from(form.has_shared_curve());
         let tau_cholesky = triangle(form.rank())
             .zip(&u[d + 1..d + 1 + nl])
             .map(|((a, b), v)| if a == b { v.exp() } else { *v })
@@ -224,16 +260,22 @@ impl Params {
             length_scales: u[1..=d].iter().map(|v| v.exp()).collect(),
             tau_cholesky,
             noise_variance: u[u.len() - 1].exp(),
-            tau_exponent: match form {
-                FidelityForm::Power => u[d + 1 + nl],
-                _ => LINEAR_EXPONENT,
+            tau_exponent: if form.has_exponent() {
+                u[d + 1 + nl]
+            } else {
+                LINEAR_EXPONENT
+            },
+            shared_variance: if form.has_shared_curve() {
+                u[d + 2 + nl].exp()
+            } else {
+                0.0
             },
         }
     }
 }
 
 /// The kernel entry k(i, j) and its derivatives with respect to u's kernel coordinates
-/// (σ², ρ, L, [β]: all but the last, λ), written into `grad` (length n_params − 1).
+/// (σ², ρ, L, [β], [σ_c²]: all but the last, λ), written into `grad` (length n_params − 1).
 #[allow(clippy::too_many_arguments)]
 pub fn k_and_grad_u(
     h: &Hyper,
@@ -281,13 +323,22 @@ pub fn k_and_grad_u(
         let dq = (dnum - q * 2.0 * w[c]) / nu;
         grad[d + 1 + i] = sm * dq * if r == c { l[r][c] } else { 1.0 };
     }
-    if form == FidelityForm::Power {
+    let at = Params::exponent_index(d, form);
+    if form.has_exponent() {
         // g(τ_max) = 1 whatever β, so only num moves: ∂num/∂g_a = (l10, l11)·v, likewise for b.
         let dga = fidelity::dfeature_dexponent(ta, tau_max, beta);
         let dgb = fidelity::dfeature_dexponent(tb, tau_max, beta);
         let dnum =
             (l[1][0] * v[0] + l[1][1] * v[1]) * dga + (l[1][0] * u[0] + l[1][1] * u[1]) * dgb;
-        grad[d + 1 + form.cholesky_len()] = sm * dnum / nu;
+        grad[at] = sm * dnum / nu;
+        if form.has_shared_curve() {
+            // σ_c² ψ_a ψ_b with ψ = g − 1: ∂/∂β = σ_c² (ψ′_a ψ_b + ψ_a ψ′_b), ∂/∂log σ_c² = itself.
+            let c = h.shared_variance;
+            let (pa, pb) = (p[1] - 1.0, pq[1] - 1.0);
+            grad[at] += c * (dga * pb + pa * dgb);
+            grad[at + 1] = c * pa * pb;
+            return k + c * pa * pb;
+        }
     }
     k
 }
@@ -305,6 +356,7 @@ mod tests {
             tau_cholesky: vec![0.8, -0.3, 0.5],
             noise_variance: 0.1,
             tau_exponent: 1.0,
+            shared_variance: 0.0,
         }
     }
 
@@ -312,6 +364,13 @@ mod tests {
         Hyper {
             tau_exponent: beta,
             ..hyper(d)
+        }
+    }
+
+    fn shared(d: usize, beta: f64) -> Hyper {
+        Hyper {
+            shared_variance: 0.6,
+            ..power(d, beta)
         }
     }
 
@@ -351,6 +410,8 @@ mod tests {
             (power(3, -1.0), FidelityForm::Power),
             (power(3, 0.4), FidelityForm::Power),
             (quadratic(3), FidelityForm::Quadratic),
+            (shared(3, -1.2), FidelityForm::Shared),
+            (shared(3, 0.7), FidelityForm::Shared),
         ];
         for (h, form) in cases {
             let (a, b) = ([0.1, 0.5, -0.2], [0.4, 0.1, 0.3]);
@@ -359,6 +420,7 @@ mod tests {
             assert_eq!(u0.len(), n_params(3, form));
             let back = Params::from_u(&u0, form);
             assert_eq!(back.tau_exponent, h.tau_exponent);
+            assert!((back.shared_variance - h.shared_variance).abs() < 1e-14);
             assert!((back.noise_variance / h.noise_variance - 1.0).abs() < 1e-14);
             let mut g = vec![0.0; u0.len() - 1];
             k_and_grad_u(&h, form, &a, ta, &b, tb, tmax, &mut g);
@@ -381,7 +443,8 @@ mod tests {
                 );
             }
             // The value agrees with the Kernel form, and with φ(τ) = (1, g) or (1, g, g²),
-            // g = (τ/τ_max)^β, and S = L Lᵀ / |Lᵀ(1, …, 1)|² written out with nalgebra.
+            // g = (τ/τ_max)^β, S = L Lᵀ / |Lᵀ(1, …, 1)|² written out with nalgebra, and the
+            // shared curve σ_c² (g_a − 1)(g_b − 1).
             let k = Kernel::new(&h, tmax);
             let direct = k.k(&a, ta, &b, tb);
             let v = k_and_grad_u(&h, form, &a, ta, &b, tb, tmax, &mut scratch);
@@ -401,14 +464,16 @@ mod tests {
             };
             let ones = DVector::from_element(r, 1.0);
             let q = (phi(ta).transpose() * &s * phi(tb))[0] / (ones.transpose() * &s * &ones)[0];
-            let by_hand = h.signal_variance * m52(k.r2(&a, &b)) * q;
+            let g = |t: f64| (t / tmax).powf(h.tau_exponent);
+            let by_hand = h.signal_variance * m52(k.r2(&a, &b)) * q
+                + h.shared_variance * (g(ta) - 1.0) * (g(tb) - 1.0);
             assert!((by_hand - direct).abs() < 1e-12 * direct.abs().max(1.0));
         }
     }
 
     #[test]
     fn theta_gradient_matches_finite_differences_and_vanishes_at_r_zero() {
-        for h in [hyper(3), power(3, -1.3), quadratic(3)] {
+        for h in [hyper(3), power(3, -1.3), quadratic(3), shared(3, -0.9)] {
             theta_gradient_case(&h);
         }
     }
@@ -439,6 +504,7 @@ mod tests {
             third in prop::option::of((-3.0f64..3.0, -3.0f64..3.0, 0.01f64..3.0)),
             ls in (0.05f64..5.0, 0.05f64..5.0),
             beta in -3.0f64..3.0,
+            curve in prop::option::of(0.0f64..5.0),
         ) {
             // Rank 3 is the quadratic form, whose β is 1.
             let (tau_cholesky, tau_exponent) = match third {
@@ -451,6 +517,7 @@ mod tests {
                 tau_cholesky,
                 noise_variance: 0.0,
                 tau_exponent,
+                shared_variance: curve.unwrap_or(0.0),
             };
             let k = Kernel::new(&h, 4.0);
             let n = pts.len();

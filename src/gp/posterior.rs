@@ -403,6 +403,7 @@ mod tests {
             tau_cholesky: vec![0.9, -0.4, 0.6],
             noise_variance: 0.05,
             tau_exponent: 1.0,
+            shared_variance: 0.0,
         };
         Kernel::new(&h, 10.0)
     }
