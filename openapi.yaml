@@ -1874,8 +1874,9 @@ components:
           - $ref: '#/components/schemas/FidelityKernel'
             description: |-
               The model's budget feature: `linear` is the paper's kernel, `power` learns
-              g(τ) = (τ/τ_max)^β, `auto` picks between them at every refit (docs/model.md). Left out,
-              a new study gets `auto` and an existing one (the same create again) keeps its own.
+              g(τ) = (τ/τ_max)^β, `quadratic` adds g², `shared` adds a learning curve every design
+              shares, `auto` picks among them at every refit (docs/model.md). Left out, a new study
+              gets `auto` and an existing one (the same create again) keeps its own.
         goal:
           $ref: '#/components/schemas/Goal'
         initial_design:

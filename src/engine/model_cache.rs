@@ -46,10 +46,14 @@ impl Fit {
     /// imported fit with any other count would be unusable).
     pub fn check(&self) -> Result<(), String> {
         let want = self.fidelity_kernel.cholesky_len();
-        if !(self.shared_variance >= 0.0 && self.shared_variance.is_finite()) {
+        let curve = self.fidelity_kernel.has_shared_curve();
+        if !(self.shared_variance >= 0.0 && self.shared_variance.is_finite())
+            || (!curve && self.shared_variance != 0.0)
+        {
             Err(format!(
-                "shared_variance must be finite and non-negative, not {}",
-                self.shared_variance
+                "shared_variance must be finite and non-negative, and 0 unless the form is \
+                 shared; it is {} in the {:?} form",
+                self.shared_variance, self.fidelity_kernel
             ))
         } else if self.tau_cholesky.len() == want {
             Ok(())

@@ -749,3 +749,27 @@ fn long_runs_recommendation_is_the_best_mean_among_long_runs() {
         RecommendationRule::PosteriorMeanArgmax
     );
 }
+
+/// A stored or imported fit must be a model `/model` can publish: σ_c² only in the shared form,
+/// and never negative.
+#[test]
+fn a_fit_check_refuses_a_shared_curve_outside_its_form() {
+    let fit = |form, shared_variance| model_cache::Fit {
+        n: 10,
+        prior_mean: 0.0,
+        signal_variance: 1.0,
+        length_scales: vec![0.5, 0.5],
+        tau_cholesky: vec![1.0, 0.0, 1.0],
+        noise_variance: 0.01,
+        fidelity_kernel: form,
+        tau_exponent: -0.5,
+        shared_variance,
+    };
+    assert!(fit(FidelityForm::Shared, 0.3).check().is_ok());
+    assert!(fit(FidelityForm::Shared, 0.0).check().is_ok());
+    assert!(fit(FidelityForm::Power, 0.0).check().is_ok());
+    let err = fit(FidelityForm::Power, 0.3).check().unwrap_err();
+    assert!(err.contains("shared_variance"), "{err}");
+    assert!(fit(FidelityForm::Shared, -1.0).check().is_err());
+    assert!(fit(FidelityForm::Shared, f64::NAN).check().is_err());
+}

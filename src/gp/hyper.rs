@@ -1,5 +1,6 @@
 //! MAP hyperparameters (appendix A): the log marginal likelihood plus normal hyper-priors on
-//! each hyperparameter itself, maximised over u = (log σ², log ρ, L's triangle, [β], log λ) by
+//! each hyperparameter itself, maximised over u = (log σ², log ρ, L's triangle, [β],
+//! [log σ_c²], log λ) by
 //! multi-start L-BFGS-B with the analytic gradient.
 //!
 //! Priors (mean, standard deviation):
@@ -17,7 +18,7 @@
 //! optimiser, so no Jacobian term enters. The box for the optimiser: σ² within 10^±3 of c, ρ_j
 //! within 10^±2 of w_j, L's diagonal in [10⁻³, 10²], its off-diagonal within ±100, λ in
 //! [10⁻⁸, 10] · var(y), σ_c² within 10^±4 of c.
-//! The power form's β has its prior and box in `gp/fidelity.rs`.
+//! β (power and shared forms) has its prior and box in `gp/fidelity.rs`.
 
 use nalgebra::{DMatrix, DVector};
 use rand::Rng;
@@ -425,8 +426,14 @@ pub fn fit(
     // Ranked first by whether a quadratic fit's budgets disagree, then by the penalised
     // objective. The rank-2 forms are not held to it: README's walkthrough reaches its learning
     // curve through a power fit that disagrees (docs/model.md).
+    // ψ(τ_max) = 0, so data at τ_max alone (EI's and LCB's studies model only those) cannot
+    // identify a shared curve: there `shared` would be `linear` with a free mean.
+    let curve_unseen = data.taus.iter().all(|&t| t >= tau_max);
     let mut best: Option<((bool, f64), Fitted)> = None;
     for &form in FidelityForm::candidates(choice) {
+        if choice == FidelityKernel::Auto && curve_unseen && form.has_shared_curve() {
+            continue;
+        }
         let f = fit_form(data, &priors, form, tau_max, jitter, starts, rng);
         let score = f.objective + penalty * form.extra_params() as f64;
         let disagrees =

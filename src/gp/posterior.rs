@@ -285,7 +285,8 @@ impl Posterior {
         out.extend((0..self.n()).map(|i| self.kernel.k(self.theta(i), self.taus[i], theta, tau)));
     }
 
-    /// M52(θ_i, θ) for every observed i, and φ(τ_i)ᵀS: then k(x_i, (θ, τ)) = σ² m_i (Sφ_i)ᵀφ(τ).
+    /// M52(θ_i, θ) for every observed i, and φ(τ_i)ᵀS: then k(x_i, (θ, τ)) = σ² m_i (Sφ_i)ᵀφ(τ)
+    /// plus the shared curve's [`Kernel::shared`], which does not depend on θ.
     pub fn m52_column(&self, theta: &[f64], out: &mut Vec<f64>) {
         out.clear();
         out.extend((0..self.n()).map(|i| super::kernel::m52(self.kernel.r2(self.theta(i), theta))));

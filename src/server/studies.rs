@@ -59,8 +59,9 @@ pub(crate) struct CreateStudy {
     pub(crate) checkpoints: Option<bool>,
     pub(crate) task: Option<Task>,
     /// The model's budget feature: `linear` is the paper's kernel, `power` learns
-    /// g(τ) = (τ/τ_max)^β, `auto` picks between them at every refit (docs/model.md). Left out,
-    /// a new study gets `auto` and an existing one (the same create again) keeps its own.
+    /// g(τ) = (τ/τ_max)^β, `quadratic` adds g², `shared` adds a learning curve every design
+    /// shares, `auto` picks among them at every refit (docs/model.md). Left out, a new study
+    /// gets `auto` and an existing one (the same create again) keeps its own.
     pub(crate) fidelity_kernel: Option<FidelityKernel>,
     /// Where a besd study's recommendation comes from: `space` (the paper's argmax of the
     /// posterior mean at τ_max over Θ) or `long_runs` (over the θs run to at least half of
