@@ -93,7 +93,7 @@ impl FidelityForm {
     /// from the long runs μ(θ, τ_max) falls back to an m that beats every design measured
     /// (Hartmann-6, BENCHMARKS.md). The other forms measured better without it.
     pub fn profiles_mean(self) -> bool {
-        self == FidelityForm::Shared
+        self.has_shared_curve()
     }
 
     /// Whether the shared learning curve's σ_c² is learned (else it is 0).

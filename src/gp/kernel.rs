@@ -251,6 +251,7 @@ impl Params {
             - nl
             - usize::from(form.has_exponent())
             - usize::from(form.has_shared_curve());
+        let at = Params::exponent_index(d, form);
         let tau_cholesky = triangle(form.rank())
             .zip(&u[d + 1..d + 1 + nl])
             .map(|((a, b), v)| if a == b { v.exp() } else { *v })
@@ -261,12 +262,12 @@ impl Params {
             tau_cholesky,
             noise_variance: u[u.len() - 1].exp(),
             tau_exponent: if form.has_exponent() {
-                u[d + 1 + nl]
+                u[at]
             } else {
                 LINEAR_EXPONENT
             },
             shared_variance: if form.has_shared_curve() {
-                u[d + 2 + nl].exp()
+                u[at + 1].exp()
             } else {
                 0.0
             },
