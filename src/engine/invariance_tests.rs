@@ -9,6 +9,7 @@ use proptest::prelude::*;
 use proptest::strategy::Strategy as _;
 
 use super::*;
+use crate::gp::fidelity::FidelityKernel;
 use crate::seed::{chain, generator, GOLDEN};
 use crate::space::{Goal, Param, Space, Strategy};
 use rand::Rng;
@@ -16,13 +17,15 @@ use rand::Rng;
 const BUDGETS: [u64; 3] = [10, 30, 100];
 const COSTS: [f64; 3] = [1.0, 2.5, 7.0];
 
-fn engine(strategy: Strategy, cost: f64) -> Engine {
+fn engine(strategy: Strategy, kernel: FidelityKernel, cost: f64) -> Engine {
     let params = (0..2)
         .map(|j| Param::float(&format!("x{j}"), 0.0, 1.0 + j as f64))
         .collect();
     let costs = COSTS.iter().map(|c| c * cost).collect();
     let space = Space::new(params, BUDGETS.to_vec(), Some(costs)).unwrap();
-    let spec = StudySpec::new(space, Goal::Minimize, strategy, 4, 7, false).unwrap();
+    let spec = StudySpec::new(space, Goal::Minimize, strategy, 4, 7, false)
+        .unwrap()
+        .with_fidelity_kernel(kernel);
     Engine::new(spec).with_settings(Settings {
         theta_prime: 30,
         screen: 60,
@@ -62,8 +65,8 @@ struct Answers {
     model: ModelSnapshot,
 }
 
-fn answers(strategy: Strategy, a: f64, b: f64, c: f64) -> Answers {
-    let mut e = engine(strategy, c);
+fn answers(strategy: Strategy, kernel: FidelityKernel, a: f64, b: f64, c: f64) -> Answers {
+    let mut e = engine(strategy, kernel, c);
     let obs = observations(a, b);
     let trials: Vec<Trial> = obs
         .iter()
@@ -100,9 +103,16 @@ fn same_theta(x: &[f64], y: &[f64]) -> bool {
 }
 
 /// Compares the answers on (a, b, c) with those on the untransformed problem.
-fn check(strategy: Strategy, a: f64, b: f64, c: f64) -> Result<(), TestCaseError> {
-    let base = answers(strategy, 1.0, 0.0, 1.0);
-    let got = answers(strategy, a, b, c);
+fn check(
+    strategy: Strategy,
+    kernel: FidelityKernel,
+    a: f64,
+    b: f64,
+    c: f64,
+) -> Result<(), TestCaseError> {
+    let base = answers(strategy, kernel, 1.0, 0.0, 1.0);
+    let got = answers(strategy, kernel, a, b, c);
+    prop_assert_eq!(base.model.fidelity_kernel, got.model.fidelity_kernel);
     for (s, t) in base.suggestions.iter().zip(&got.suggestions) {
         prop_assert_eq!(s.tau, t.tau, "{:?} vs {:?}", s, t);
         prop_assert!(
@@ -164,6 +174,8 @@ fn check(strategy: Strategy, a: f64, b: f64, c: f64) -> Result<(), TestCaseError
         (m.signal_variance, k.signal_variance / (a * a), "σ²"),
         (m.noise_variance, k.noise_variance / (a * a), "λ"),
         (m.jitter, k.jitter / (a * a), "jitter"),
+        (m.shared_variance, k.shared_variance / (a * a), "σ_c²"),
+        (m.tau_exponent, k.tau_exponent, "β"),
     ] {
         prop_assert!(close(x, y, 1e-4, 0.0), "{}: {} vs {}", what, x, y);
     }
@@ -175,6 +187,8 @@ fn check(strategy: Strategy, a: f64, b: f64, c: f64) -> Result<(), TestCaseError
             k.length_scales
         );
     }
+    // S is normalised to 1 at τ_max; an entry the data leave at 0 (off the diagonal, for EI's
+    // and LCB's data at τ_max alone) is compared on that scale, to 10⁻⁸ of it.
     for (x, y) in m
         .tau_covariance
         .iter()
@@ -182,7 +196,7 @@ fn check(strategy: Strategy, a: f64, b: f64, c: f64) -> Result<(), TestCaseError
         .zip(k.tau_covariance.iter().flatten())
     {
         prop_assert!(
-            close(*x, *y, 1e-4, 1e-6),
+            close(*x, *y, 1e-4, 1e-4),
             "S {:?} vs {:?}",
             m.tau_covariance,
             k.tau_covariance
@@ -204,18 +218,31 @@ fn transform() -> impl proptest::strategy::Strategy<Value = (f64, f64, f64)> {
     )
 }
 
+/// Every fidelity kernel a study can ask for; `auto` (the default) picks among the others.
+const KERNELS: [FidelityKernel; 5] = [
+    FidelityKernel::Linear,
+    FidelityKernel::Power,
+    FidelityKernel::Quadratic,
+    FidelityKernel::Shared,
+    FidelityKernel::Auto,
+];
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(8))]
 
     #[test]
     fn besd_is_invariant_under_affine_y_and_scaled_costs((a, b, c) in transform()) {
-        check(Strategy::Besd, a, b, c)?;
+        for kernel in KERNELS {
+            check(Strategy::Besd, kernel, a, b, c)?;
+        }
     }
 
     #[test]
     fn ei_and_lcb_are_invariant_under_affine_y((a, b, c) in transform()) {
-        check(Strategy::Ei, a, b, c)?;
-        check(Strategy::Lcb, a, b, c)?;
+        for kernel in [FidelityKernel::Linear, FidelityKernel::Auto] {
+            check(Strategy::Ei, kernel, a, b, c)?;
+            check(Strategy::Lcb, kernel, a, b, c)?;
+        }
     }
 }
 
@@ -229,8 +256,10 @@ fn the_extreme_transforms() {
         (1e-3, -1e-9, 1e3),
     ] {
         for strategy in [Strategy::Besd, Strategy::Ei, Strategy::Lcb] {
-            check(strategy, a, b, c)
-                .unwrap_or_else(|e| panic!("{strategy:?} a {a} b {b} c {c}: {e}"));
+            for kernel in KERNELS {
+                check(strategy, kernel, a, b, c)
+                    .unwrap_or_else(|e| panic!("{strategy:?} {kernel:?} a {a} b {b} c {c}: {e}"));
+            }
         }
     }
 }

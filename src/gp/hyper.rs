@@ -1,7 +1,8 @@
 //! MAP hyperparameters (appendix A): the log marginal likelihood plus normal hyper-priors on
 //! each hyperparameter itself, maximised over u = (log σ², log ρ, L's triangle, [β],
 //! [log σ_c²], log λ) by
-//! multi-start L-BFGS-B with the analytic gradient.
+//! multi-start L-BFGS-B with the analytic gradient, the chosen form's best start then run to
+//! convergence.
 //!
 //! Priors (mean, standard deviation):
 //! - σ² ~ N(c, c/2), c = max(var(y) − λ̂, var(y)/10), var(y) = s² of [`FitData::scale`]
@@ -434,7 +435,7 @@ pub fn fit(
         if choice == FidelityKernel::Auto && curve_unseen && form.has_shared_curve() {
             continue;
         }
-        let f = fit_form(data, &priors, form, tau_max, jitter, starts, rng);
+        let f = Target::new(data, &priors, form, tau_max, jitter).screen(starts, rng);
         let score = f.objective + penalty * form.extra_params() as f64;
         let disagrees =
             form == FidelityForm::Quadratic && !budgets_agree(&f.hyper, &data.taus, tau_max);
@@ -443,7 +444,10 @@ pub fn fit(
             best = Some((key, f));
         }
     }
-    best.expect("every choice has a form").1
+    // Only the chosen form is run to convergence: the choice needs the screened objectives
+    // alone, and the polish costs about as much as the screen.
+    let chosen = best.expect("every choice has a form").1;
+    Target::new(data, &priors, chosen.form, tau_max, jitter).polish(chosen)
 }
 
 /// Whether the fit correlates the result at every budget of the data positively with the
@@ -458,87 +462,165 @@ fn budgets_agree(h: &Hyper, taus: &[f64], tau_max: f64) -> bool {
     taus.iter().all(|&t| k.tau_part(k.phi(t), top) >= 0.0)
 }
 
-fn fit_form(
-    data: &FitData,
-    priors: &Priors,
+/// One form's fit: its objective on the data under the priors, and the runs that minimise it.
+struct Target<'a> {
+    data: &'a FitData,
+    priors: &'a Priors,
     form: FidelityForm,
     tau_max: f64,
     jitter: f64,
-    starts: Starts,
-    rng: &mut impl Rng,
-) -> Fitted {
-    let (lower, upper) = priors.bounds(form);
-    let mut centre = priors.centre(form);
-    if form.has_exponent() {
-        centre.tau_exponent = fidelity::EXPONENT_START;
-    }
-    let centre = Params::to_u(&centre, form);
-    let clamp = |u: Vec<f64>| -> Vec<f64> {
-        u.iter()
-            .zip(lower.iter().zip(&upper))
-            .map(|(v, (l, h))| v.clamp(*l, *h))
-            .collect()
-    };
-    let mut points = vec![centre.clone()];
-    for _ in 0..starts.random {
-        points.push(clamp(
-            centre
-                .iter()
-                .map(|c| c + rng.random_range(-1.5..1.5))
-                .collect(),
-        ));
-    }
-    // Last, so that the random draws and the order of equal optima are as without it.
-    if let Some((h, from)) = starts.warm {
-        points.push(clamp(Params::to_u(&recast(h, from, form), form)));
-    }
-    let m = data.mean_y();
-    // The starts run in parallel; the best is taken in start order, so the fit is deterministic.
-    let runs: Vec<Option<Minimum>> = points
-        .par_iter()
-        .map(|s| {
-            minimize(
-                |u| {
-                    let o = neg_log_posterior(u, form, data, priors, m, tau_max, jitter);
-                    (o.value, o.grad)
-                },
-                std::slice::from_ref(s),
-                &lower,
-                &upper,
-                Settings {
-                    max_iterations: 60,
-                    factr: 1e9,
-                    pgtol: 1e-6,
-                },
-            )
-        })
-        .collect();
-    let best = runs
-        .into_iter()
-        .flatten()
-        .fold(None::<Minimum>, |b, r| match b {
-            Some(b) if b.value <= r.value => Some(b),
-            _ => Some(r),
-        });
-    match best {
-        Some(b) => Fitted {
-            hyper: Params::from_u(&b.x, form),
+}
+
+impl<'a> Target<'a> {
+    fn new(
+        data: &'a FitData,
+        priors: &'a Priors,
+        form: FidelityForm,
+        tau_max: f64,
+        jitter: f64,
+    ) -> Self {
+        Target {
+            data,
+            priors,
             form,
-            objective: b.value,
-            mean_shift: if form.profiles_mean() {
-                neg_log_posterior(&b.x, form, data, priors, m, tau_max, jitter).mean_shift
+            tau_max,
+            jitter,
+        }
+    }
+
+    fn at(&self, u: &[f64]) -> Objective {
+        let (data, priors) = (self.data, self.priors);
+        neg_log_posterior(
+            u,
+            self.form,
+            data,
+            priors,
+            data.mean_y(),
+            self.tau_max,
+            self.jitter,
+        )
+    }
+
+    /// One L-BFGS-B run from `start` in the form's box.
+    fn run(&self, start: &[f64], settings: Settings) -> Option<Minimum> {
+        let (lower, upper) = self.priors.bounds(self.form);
+        minimize(
+            |u| {
+                let o = self.at(u);
+                (o.value, o.grad)
+            },
+            &[start.to_vec()],
+            &lower,
+            &upper,
+            settings,
+        )
+    }
+
+    fn fitted(&self, m: &Minimum) -> Fitted {
+        Fitted {
+            hyper: Params::from_u(&m.x, self.form),
+            form: self.form,
+            objective: m.value,
+            mean_shift: if self.form.profiles_mean() {
+                self.at(&m.x).mean_shift
             } else {
                 0.0
             },
-        },
-        None => Fitted {
-            hyper: priors.centre(form),
-            form,
-            objective: f64::INFINITY,
-            mean_shift: 0.0,
-        },
+        }
+    }
+
+    /// The best of the starts, each run with the loose stop.
+    fn screen(&self, starts: Starts, rng: &mut impl Rng) -> Fitted {
+        let (priors, form) = (self.priors, self.form);
+        let (lower, upper) = priors.bounds(form);
+        let mut centre = priors.centre(form);
+        if form.has_exponent() {
+            centre.tau_exponent = fidelity::EXPONENT_START;
+        }
+        let centre = Params::to_u(&centre, form);
+        let clamp = |u: Vec<f64>| -> Vec<f64> {
+            u.iter()
+                .zip(lower.iter().zip(&upper))
+                .map(|(v, (l, h))| v.clamp(*l, *h))
+                .collect()
+        };
+        let mut points = vec![centre.clone()];
+        for _ in 0..starts.random {
+            points.push(clamp(
+                centre
+                    .iter()
+                    .map(|c| c + rng.random_range(-1.5..1.5))
+                    .collect(),
+            ));
+        }
+        // Last, so that the random draws and the order of equal optima are as without it.
+        if let Some((h, from)) = starts.warm {
+            points.push(clamp(Params::to_u(&recast(h, from, form), form)));
+        }
+        // The starts run in parallel; the best is taken in start order, so the fit is
+        // deterministic.
+        let runs: Vec<Option<Minimum>> = points.par_iter().map(|s| self.run(s, SCREEN)).collect();
+        let best = runs
+            .into_iter()
+            .flatten()
+            .fold(None::<Minimum>, |b, r| match b {
+                Some(b) if b.value <= r.value => Some(b),
+                _ => Some(r),
+            });
+        match best {
+            Some(b) => self.fitted(&b),
+            None => Fitted {
+                hyper: priors.centre(form),
+                form,
+                objective: f64::INFINITY,
+                mean_shift: 0.0,
+            },
+        }
+    }
+
+    /// `f` run to convergence from where its starts stopped. A run can end early, in a line
+    /// search that fails beside a bound (the quadratic form's l₂₂ at its floor), so it is
+    /// restarted, with a fresh curvature estimate, while that still gains.
+    fn polish(&self, mut f: Fitted) -> Fitted {
+        for _ in 0..POLISH_RUNS {
+            if !f.objective.is_finite() {
+                break;
+            }
+            // A run keeps the best point it evaluated, its start included: it never ends worse.
+            let Some(m) = self.run(&Params::to_u(&f.hyper, f.form), POLISH) else {
+                break;
+            };
+            let gain = f.objective - m.value;
+            if gain > 0.0 {
+                f = self.fitted(&m);
+            }
+            if gain <= 1e-10 * f.objective.abs().max(1.0) {
+                break;
+            }
+        }
+        f
     }
 }
+
+/// At most this many polishing runs, each from where the last ended.
+const POLISH_RUNS: usize = 4;
+
+/// The starts' runs: loose, as they only have to find the best mode.
+const SCREEN: Settings = Settings {
+    max_iterations: 60,
+    factr: 1e9,
+    pgtol: 1e-6,
+};
+
+/// The chosen start's runs to the optimum. A loose stop leaves a fit wherever its path reached
+/// a shallow direction (the shared form's l₁₁, say, with curvature 0.03 in u), and that path
+/// turns on the last bits of the data: y → y + 1 then moved the shared form's fit by 10⁻³.
+/// Converged, the fit is the MAP itself, and the same for every such y.
+const POLISH: Settings = Settings {
+    max_iterations: 500,
+    factr: 1e2,
+    pgtol: 1e-9,
+};
 
 /// Hyperparameters of one form as a start for another: L cut to the form's rank or padded with
 /// zeros (a diagonal at the box's floor once clamped), so that a rank-2 fit recast as quadratic
@@ -804,6 +886,69 @@ mod tests {
                 },
                 "case {i}: {f:?}"
             );
+        }
+    }
+
+    /// A fit is the MAP itself, not wherever a loosely stopped run reached: its projected
+    /// gradient vanishes in every form. Here the starts' loose stops leave components of
+    /// 1.1·10⁻³ (linear) to 2.6 (quadratic); polished, the forms reach 10⁻⁷–10⁻⁵, but the
+    /// quadratic one 8·10⁻⁴, as its l₂₂ sits on its floor and no line search gains beside it.
+    #[test]
+    fn every_form_ends_at_a_stationary_point() {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(6);
+        let n = 45;
+        let thetas: Vec<Vec<f64>> = (0..n).map(|_| vec![rng.random(), rng.random()]).collect();
+        let taus: Vec<f64> = (0..n).map(|i| [10.0, 30.0, 100.0][i % 3]).collect();
+        let data = FitData {
+            y: (0..n)
+                .map(|i| {
+                    let t = &thetas[i];
+                    (3.0 * t[0]).sin()
+                        + 0.5 * t[1] * (1.0 + 10.0 / taus[i])
+                        + 10.0 / taus[i]
+                        + 0.05 * (rng.random::<f64>() - 0.5)
+                })
+                .collect(),
+            thetas,
+            taus,
+            v: vec![0.0; n],
+            posted: vec![],
+        };
+        let (widths, tau_max, jitter) = ([1.0, 1.0], 100.0, 1e-9);
+        let priors = Priors::new(&data, &widths);
+        for (choice, form) in [
+            (FidelityKernel::Linear, FidelityForm::Linear),
+            (FidelityKernel::Power, FidelityForm::Power),
+            (FidelityKernel::Quadratic, FidelityForm::Quadratic),
+            (FidelityKernel::Shared, FidelityForm::Shared),
+        ] {
+            let mut rng = Xoshiro256PlusPlus::seed_from_u64(2);
+            let f = fit(
+                &data,
+                &widths,
+                tau_max,
+                jitter,
+                Starts::random(1),
+                choice,
+                &mut rng,
+            );
+            let u = Params::to_u(&f.hyper, form);
+            let (lower, upper) = priors.bounds(form);
+            let g =
+                neg_log_posterior(&u, form, &data, &priors, data.mean_y(), tau_max, jitter).grad;
+            // A component pressed against its bound is stationary in the box.
+            let worst = (0..u.len())
+                .map(|i| {
+                    let held = (u[i] <= lower[i] + 1e-9 && g[i] > 0.0)
+                        || (u[i] >= upper[i] - 1e-9 && g[i] < 0.0);
+                    if held {
+                        0.0
+                    } else {
+                        g[i].abs()
+                    }
+                })
+                .fold(0.0, f64::max);
+            assert!(worst < 1e-3, "{form:?}: gradient {g:?} at {u:?}");
         }
     }
 
