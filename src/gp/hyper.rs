@@ -587,7 +587,8 @@ impl<'a> Target<'a> {
                 break;
             }
             // A run keeps the best point it evaluated, its start included: it never ends worse.
-            let Some(m) = self.run(&Params::to_u(&f.hyper, f.form), POLISH) else {
+            let settings = polish_settings(self.data.len());
+            let Some(m) = self.run(&Params::to_u(&f.hyper, f.form), settings) else {
                 break;
             };
             let gain = f.objective - m.value;
@@ -616,11 +617,18 @@ const SCREEN: Settings = Settings {
 /// a shallow direction (the shared form's l₁₁, say, with curvature 0.03 in u), and that path
 /// turns on the last bits of the data: y → y + 1 then moved the shared form's fit by 10⁻³.
 /// Converged, the fit is the MAP itself, and the same for every such y.
-const POLISH: Settings = Settings {
-    max_iterations: 500,
-    factr: 1e2,
-    pgtol: 1e-9,
-};
+///
+/// An evaluation costs O(n³), so beyond n = 50 a run's iterations fall as 1/n² (20 at n = 250,
+/// 13 at the fits' cap of 300): a large fit is carried as far as about the screen's cost
+/// allows, a small one to the optimum.
+fn polish_settings(n: usize) -> Settings {
+    let iterations = 500.0 * (50.0 / n.max(1) as f64).powi(2);
+    Settings {
+        max_iterations: (iterations as usize).clamp(1, 500),
+        factr: 1e2,
+        pgtol: 1e-9,
+    }
+}
 
 /// Hyperparameters of one form as a start for another: L cut to the form's rank or padded with
 /// zeros (a diagonal at the box's floor once clamped), so that a rank-2 fit recast as quadratic
