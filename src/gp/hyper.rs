@@ -445,7 +445,7 @@ pub fn fit(
         }
     }
     // Only the chosen form is run to convergence: the choice needs the screened objectives
-    // alone, and the polish costs about as much as the screen.
+    // alone, and polishing every form would multiply the polish's cost by their number.
     let chosen = best.expect("every choice has a form").1;
     Target::new(data, &priors, chosen.form, tau_max, jitter).polish(chosen)
 }
@@ -619,8 +619,8 @@ const SCREEN: Settings = Settings {
 /// Converged, the fit is the MAP itself, and the same for every such y.
 ///
 /// An evaluation costs O(n³), so beyond n = 50 a run's iterations fall as 1/n² (20 at n = 250,
-/// 13 at the fits' cap of 300): a large fit is carried as far as about the screen's cost
-/// allows, a small one to the optimum.
+/// 13 at the fits' cap of 300): a large fit is carried only part of the way, a small one to
+/// the optimum. Capped so, the polish adds 40 % to a linear refit at n = 200 (BENCHMARKS.md).
 fn polish_settings(n: usize) -> Settings {
     let iterations = 500.0 * (50.0 / n.max(1) as f64).powi(2);
     Settings {
