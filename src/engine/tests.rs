@@ -773,3 +773,53 @@ fn a_fit_check_refuses_a_shared_curve_outside_its_form() {
     assert!(fit(FidelityForm::Shared, -1.0).check().is_err());
     assert!(fit(FidelityForm::Shared, f64::NAN).check().is_err());
 }
+
+/// No fit calls f(·, τ_max) flat. Fitted to Hartmann-6's runs, most of them short
+/// (τ = 10, 10, 10, 30, 100 in turn), a MAP may shrink σ², the variance at τ_max, towards 0
+/// and carry the data's spread on S's short budgets alone. Under the earlier prior
+/// σ² ~ N(c, (c/2)²) one of these 20 fits did, and its 95 % intervals held 17 of 100
+/// held-out truths.
+#[test]
+fn few_full_runs_keep_their_variance_at_tau_max() {
+    use crate::bench::functions::hartmann6;
+    for rep in 0..20u64 {
+        let params = (0..6)
+            .map(|j| Param::float(&format!("x{j}"), 0.0, 1.0))
+            .collect();
+        let space = Space::new(params, vec![10, 30, 100], None).unwrap();
+        let mut spec =
+            StudySpec::new(space, Goal::Minimize, Strategy::Besd, 10, rep, false).unwrap();
+        spec.fidelity_kernel = FidelityKernel::Linear;
+        let mut e = Engine::new(spec);
+        let mut rng = generator(chain(GOLDEN, &[rep]));
+        for i in 0..15 {
+            let theta: Vec<f64> = (0..6).map(|_| rng.random()).collect();
+            let tau = [10, 10, 10, 30, 100][i % 5];
+            // Uniform noise with standard deviation 0.05.
+            let noise = 0.05 * (rng.random::<f64>() - 0.5) * 12f64.sqrt();
+            let y = hartmann6(&theta, tau as f64 / 100.0) + noise;
+            e.observe(Observation {
+                theta,
+                tau,
+                y,
+                y_var: None,
+                tag: None,
+            })
+            .unwrap();
+        }
+        let held: Vec<(Vec<f64>, u64)> = (0..100)
+            .map(|_| ((0..6).map(|_| rng.random()).collect(), 100))
+            .collect();
+        let (mean, var) = e.predict(&held).unwrap();
+        let inside = held
+            .iter()
+            .zip(mean.iter().zip(&var))
+            .filter(|((theta, _), (m, v))| (hartmann6(theta, 1.0) - *m).abs() <= 1.96 * v.sqrt())
+            .count();
+        assert!(
+            inside >= 40,
+            "fit {rep}: {inside} of 100 inside, {:?}",
+            e.model()
+        );
+    }
+}
