@@ -5,9 +5,8 @@
 //! convergence.
 //!
 //! Priors (mean, standard deviation):
-//! - σ² ~ N(c, c/2) above c and ln σ² ~ N(ln c, ½²) below it, c = max(var(y) − λ̂, var(y)/10),
-//!   var(y) = s² of [`FitData::scale`] (the spread itself; 10⁻⁶(1 + ȳ²) only when the y's have
-//!   no resolvable spread);
+//! - σ² ~ N(c, c/2), c = max(var(y) − λ̂, var(y)/10), var(y) = s² of [`FitData::scale`]
+//!   (the spread itself; 10⁻⁶(1 + ȳ²) only when the y's have no resolvable spread);
 //! - ρ_j ~ N(w_j, w_j/2), w_j the width of θ_j's interval;
 //! - L's diagonal ~ N(1, 1), its off-diagonal ~ N(0, 1): weak, centred on S ∝ I, i.e. a
 //!   correlation of about 0.7 (rank 2) or 0.58 (the quadratic form) between τ → 0 and τ_max;
@@ -16,9 +15,9 @@
 //! - σ_c² (the `shared` form's learning curve) ~ N(c, c), weak: a shared curve is as likely as
 //!   the design's own part, and nearly none costs half a nat.
 //!
-//! The MAP is of the hyperparameters themselves (σ² below c of its logarithm, where that prior
-//! is normal): the log-space coordinates only help the optimiser, so no Jacobian term enters.
-//! The box for the optimiser: σ² within 10^±3 of c, ρ_j within 10^±2 of w_j, L's diagonal in [10⁻³, 10²], its off-diagonal within ±100, λ in
+//! The MAP is of the hyperparameters themselves: the log-space coordinates only help the
+//! optimiser, so no Jacobian term enters. The box for the optimiser: σ² within 10^±3 of c, ρ_j
+//! within 10^±2 of w_j, L's diagonal in [10⁻³, 10²], its off-diagonal within ±100, λ in
 //! [10⁻⁸, 10] · var(y), σ_c² within 10^±4 of c.
 //! β (power and shared forms) has its prior and box in `gp/fidelity.rs`.
 
@@ -96,29 +95,6 @@ impl Normal {
         (0.5 * z * z, z / self.sd)
     }
 }
-
-/// −log prior of σ² up to a constant, and its derivative in u = ln σ²: `p`'s normal above its
-/// mean c, a normal in ln σ² with standard deviation ½ below it. σ² is the variance at τ_max,
-/// where a study has few runs, and under the normal alone sending it to 0 cost 2 nats: a fit on
-/// Hartmann-6's short runs could then carry the data's spread on S's short budgets and call
-/// f(·, τ_max) flat (`few_full_runs_keep_their_variance_at_tau_max`). Below c, σ² = c/10 now
-/// costs 10.6 nats. Both sides have curvature 4 in u at c, so the prior is twice
-/// differentiable there. Above c it stays the normal: a log-normal on both sides failed the
-/// invariance tests (y → y + 1 moved BESD's gain per cost by 2·10⁻³) and measured worse on
-/// Hartmann-6 late in its budget (BENCHMARKS.md).
-fn signal_nlp(p: &Normal, x: f64) -> (f64, f64) {
-    if x >= p.mean {
-        let (v, g) = p.nlp(x);
-        (v, g * x)
-    } else {
-        let z = (x / p.mean).ln() / SIGNAL_FLOOR_LOG_SD;
-        (0.5 * z * z, z / SIGNAL_FLOOR_LOG_SD)
-    }
-}
-
-/// The standard deviation of ln σ²'s prior below its centre (½, for `signal_nlp`'s curvature
-/// at c to match the normal's, whose standard deviation is c/2).
-const SIGNAL_FLOOR_LOG_SD: f64 = 0.5;
 
 /// How far inside its box, in u, a fit must end to be a refit's start.
 const EDGE: f64 = 0.1;
@@ -240,13 +216,18 @@ impl Priors {
     fn nlp(&self, h: &Hyper, form: FidelityForm, grad: &mut [f64]) -> f64 {
         let d = h.length_scales.len();
         let last = grad.len() - 1;
-        let (mut total, g) = signal_nlp(&self.signal_variance, h.signal_variance);
-        grad[0] += g;
+        let mut total = 0.0;
         let mut add = |i: usize, p: &Normal, x: f64, dxdu: f64| {
             let (v, g) = p.nlp(x);
             total += v;
             grad[i] += g * dxdu;
         };
+        add(
+            0,
+            &self.signal_variance,
+            h.signal_variance,
+            h.signal_variance,
+        );
         for j in 0..d {
             let l = h.length_scales[j];
             add(1 + j, &self.length_scales[j], l, l);
@@ -704,33 +685,6 @@ mod tests {
                 .collect(),
             posted: vec![],
         }
-    }
-
-    #[test]
-    fn the_signal_prior_is_smooth_across_its_centre() {
-        let p = Normal::half(0.3);
-        let at = |u: f64| signal_nlp(&p, u.exp());
-        for u in [
-            (0.3f64).ln() - 2.0,
-            (0.3f64).ln() - 1e-3,
-            (0.3f64).ln(),
-            0.5,
-        ] {
-            let e = 1e-6;
-            let fd = (at(u + e).0 - at(u - e).0) / (2.0 * e);
-            assert!(
-                (at(u).1 - fd).abs() < 1e-6 * (1.0 + fd.abs()),
-                "{u}: {:?} {fd}",
-                at(u)
-            );
-            let curvature = (at(u + e).1 - at(u - e).1) / (2.0 * e);
-            if (u - (0.3f64).ln()).abs() < 1e-2 {
-                assert!((curvature - 4.0).abs() < 0.1, "{curvature}");
-            }
-        }
-        // c/10 costs 10.6 nats; the normal alone charged at most 2 for any σ² below c.
-        assert!((at((0.03f64).ln()).0 - 2.0 * (10f64).ln().powi(2)).abs() < 1e-9);
-        assert_eq!(at((0.3f64).ln()).0, 0.0);
     }
 
     #[test]
