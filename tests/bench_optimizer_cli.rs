@@ -132,8 +132,8 @@ fn writes_consistent_csv_and_the_same_files_on_any_number_of_threads() {
         let share: f64 = r[7].parse().unwrap();
         if r[0] == "demo" {
             // A new study's cost-aware design of 3 points: besd's ladder runs all 3 at 100
-            // and 2 at each of 300 and 1000; random's runs the 3 at τ_max = 1000.
-            let spent = if r[1] == "besd" { 2900.0 } else { 3000.0 };
+            // and one of them at 300; random's runs the 3 at τ_max = 1000.
+            let spent = if r[1] == "besd" { 600.0 } else { 3000.0 };
             assert!((share - spent / 6000.0).abs() < 1e-12, "{r:?}");
         } else {
             // The paper's 10 checkpointed runs at τ_max = 1000 with 20 replications.

@@ -45,10 +45,11 @@ impl Engine {
 /// The design's units (θ point, budget index) in the order they are handed out.
 /// - A checkpointed study runs each point once, to τ_max (the run reports every budget).
 /// - An explicit number of points runs each at every budget, the paper's design.
-/// - A cost-aware design for a model that learns across budgets is a ladder: every point at
-///   τ₁ and at each higher budget τⱼ the first ⌈m·c₁/cⱼ⌉ of them (at least 2), so each budget
-///   costs about what τ₁ does, and the points seen at τ_max were seen below it too; for a
-///   strategy that uses τ_max alone, every point runs at τ_max only.
+/// - A cost-aware design for a model that learns across budgets is a ladder, handed out budget
+///   by budget: every point at τ₁, then at each higher budget τⱼ the first ⌊m·c₁/cⱼ⌋ of them,
+///   so no budget costs more than τ₁'s m runs and a budget too dear for one run is left to the
+///   model (docs/acquisition.md); for a strategy that uses τ_max alone, every point runs at
+///   τ_max only.
 fn units(spec: &StudySpec, budgets: DesignBudgets) -> Vec<(usize, usize)> {
     let m = spec.initial_points();
     let costs = spec.space.costs();
@@ -62,17 +63,14 @@ fn units(spec: &StudySpec, budgets: DesignBudgets) -> Vec<(usize, usize)> {
         (InitialDesign::Rule(_), DesignBudgets::TauMax) => (0..m).map(|p| (p, top)).collect(),
         (InitialDesign::Rule(_), DesignBudgets::Ladder) => {
             let on_level = |j: usize| {
-                // Less a relative hair, so that a share of exactly 2 stays 2 in floating point
-                // (6 · 0.1 / 0.3 is 2.0000000000000004).
-                let share = (m as f64 * costs[0] / costs[j] * (1.0 - 1e-12)).ceil();
-                (share.min(m as f64) as usize).max(2.min(m))
+                // Plus a relative hair, so that a whole share stays whole in floating point
+                // (3 · 0.3 / 0.9 is 0.9999999999999999).
+                let share = (m as f64 * costs[0] / costs[j] * (1.0 + 1e-12)).floor();
+                share.min(m as f64) as usize
             };
-            let counts: Vec<usize> = (0..=top).map(on_level).collect();
-            let mut units = Vec::new();
-            for p in 0..m {
-                units.extend((0..=top).filter(|&j| p < counts[j]).map(|j| (p, j)));
-            }
-            units
+            (0..=top)
+                .flat_map(|j| (0..on_level(j)).map(move |p| (p, j)))
+                .collect()
         }
     }
 }

@@ -131,16 +131,13 @@ fn a_cost_aware_design_is_a_ladder_over_the_budgets() {
         initial_design: InitialDesign::COST_AWARE,
         ..spec(strategy, checkpoints)
     };
-    // d + 1 = 3 points at τ₁ = 10; at 30 and 100 the first ⌈3·10/c⌉ of them, at least 2.
+    // d + 1 = 3 points at τ₁ = 10, then ⌊3·10/30⌋ = 1 of them at 30; one run at 100 would
+    // cost more than the three at 10, so the model chooses when to go there.
     let ladder = initial_phase(cost_aware(Strategy::Besd, false));
     let taus: Vec<u64> = ladder.iter().map(|s| s.tau).collect();
-    assert_eq!(taus, vec![10, 30, 100, 10, 30, 100, 10]);
-    for (a, b) in [(0, 1), (1, 2), (3, 4), (4, 5)] {
-        assert_eq!(ladder[a].theta, ladder[b].theta);
-    }
-    assert!(ladder[0].theta != ladder[3].theta && ladder[3].theta != ladder[6].theta);
-    let cost: u64 = taus.iter().sum();
-    assert_eq!(cost, 290);
+    assert_eq!(taus, vec![10, 10, 10, 30]);
+    assert_eq!(ladder[0].theta, ladder[3].theta);
+    assert!(ladder[0].theta != ladder[1].theta && ladder[1].theta != ladder[2].theta);
     // The paper's design of as many points costs 3·(10 + 30 + 100) = 420.
     let every = initial_phase(
         StudySpec::new(
@@ -166,23 +163,40 @@ fn a_cost_aware_design_is_a_ladder_over_the_budgets() {
 }
 
 #[test]
+fn a_ladder_runs_every_point_at_a_budget_that_costs_what_the_first_does() {
+    let params = (0..2)
+        .map(|j| Param::float(&format!("x{j}"), 0.0, 1.0))
+        .collect();
+    let space = Space::new(params, vec![1, 2, 3], Some(vec![1.0, 2.0, 1.0])).unwrap();
+    let spec = StudySpec::new(space, Goal::Minimize, Strategy::Besd, 1, 7, false).unwrap();
+    let design = initial_phase(StudySpec {
+        initial_design: InitialDesign::COST_AWARE,
+        ..spec
+    });
+    let taus: Vec<u64> = design.iter().map(|s| s.tau).collect();
+    assert_eq!(taus, vec![1, 1, 1, 2, 3, 3, 3]);
+    assert_eq!(design[0].theta, design[3].theta);
+}
+
+#[test]
 fn a_ladder_still_waiting_for_results_climbs_again_on_new_points() {
     let spec = StudySpec {
         initial_design: InitialDesign::COST_AWARE,
         ..spec(Strategy::Besd, false)
     };
-    // Ten trials at once, no results yet: the 7 units of the ladder, then the ladder again
+    // Seven trials at once, no results yet: the 4 units of the ladder, then the ladder again
     // from its start on the next hypercube's points.
-    let s = Engine::new(spec).suggest(10, &[]).unwrap();
+    let s = Engine::new(spec).suggest(7, &[]).unwrap();
     assert!(s.iter().all(|s| s.phase == Phase::Initial));
     let taus: Vec<u64> = s.iter().map(|s| s.tau).collect();
-    assert_eq!(taus, vec![10, 30, 100, 10, 30, 100, 10, 10, 30, 100]);
-    assert!(s[7].theta == s[8].theta && s[8].theta == s[9].theta);
-    for first in [0, 3, 6] {
-        assert_ne!(
-            s[7].theta, s[first].theta,
-            "a new point, not point {first} again"
-        );
+    assert_eq!(taus, vec![10, 10, 10, 30, 10, 10, 10]);
+    for new in 4..7 {
+        for first in 0..3 {
+            assert_ne!(
+                s[new].theta, s[first].theta,
+                "a new point, not point {first} again"
+            );
+        }
     }
 }
 
@@ -222,20 +236,20 @@ fn cost_aware_ei_without_a_result_at_tau_max_keeps_filling_space_there() {
 }
 
 #[test]
-fn a_ladder_share_that_is_whole_in_decimals_is_not_rounded_up() {
-    // m = d + 1 = 6 points at τ₁ and 6 · 0.1 / 0.3 = 2 of them at τ₂, though the quotient is
-    // 2.0000000000000004 in floating point.
-    let params = (0..5)
+fn a_ladder_share_that_is_whole_in_decimals_is_not_rounded_down() {
+    // m = d + 1 = 3 points at τ₁ and 3 · 0.3 / 0.9 = 1 of them at τ₂, though the quotient is
+    // 0.9999999999999999 in floating point.
+    let params = (0..2)
         .map(|j| Param::float(&format!("x{j}"), 0.0, 1.0))
         .collect();
-    let space = Space::new(params, vec![1, 3], Some(vec![0.1, 0.3])).unwrap();
+    let space = Space::new(params, vec![1, 3], Some(vec![0.3, 0.9])).unwrap();
     let spec = StudySpec::new(space, Goal::Minimize, Strategy::Besd, 1, 7, false).unwrap();
     let design = initial_phase(StudySpec {
         initial_design: InitialDesign::COST_AWARE,
         ..spec
     });
     let taus: Vec<u64> = design.iter().map(|s| s.tau).collect();
-    assert_eq!(taus, vec![1, 3, 1, 3, 1, 1, 1, 1]);
+    assert_eq!(taus, vec![1, 1, 1, 3]);
 }
 
 #[test]

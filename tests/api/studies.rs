@@ -85,10 +85,12 @@ async fn a_new_study_starts_cost_aware_unless_it_names_a_size() {
         .as_str()
         .unwrap()
         .contains("besd"));
-    // d + 1 = 2 points, at least 3: three at τ₁, the first two at 30 and 100 as well.
-    let trials = app.suggest(json!({"study": "lab", "count": 7})).await;
+    // d + 1 = 2 points, at least 3: three at τ₁, then ⌊3·10/30⌋ = 1 of them at 30 and none
+    // at 100, a run there costing more than the three at 10.
+    let trials = app.suggest(json!({"study": "lab", "count": 4})).await;
     let taus: Vec<u64> = trials.iter().map(|t| t["tau"].as_u64().unwrap()).collect();
-    assert_eq!(taus, vec![10, 30, 100, 10, 30, 100, 10]);
+    assert_eq!(taus, vec![10, 10, 10, 30]);
+    assert_eq!(trials[0]["theta"], trials[3]["theta"]);
 }
 
 #[tokio::test]
